@@ -1,0 +1,21 @@
+# Two commands: `make demo` (the main job) and `make test` (all tests). Both set up first.
+SHELL := /bin/bash
+ENV := source scripts/env.sh &&
+PYTEST_ARGS ?=
+
+.PHONY: setup demo test bench clean
+
+setup:
+	@bash scripts/setup.sh
+
+demo: setup
+	@$(ENV) python -m contact_aware_bringup.demo $(DEMO_ARGS)
+
+test: setup
+	@$(ENV) export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST && python -m pytest -p no:cacheprovider $(PYTEST_ARGS)
+
+bench: setup
+	@$(ENV) python -m franka_sim_bridge.benchmark $(BENCH_ARGS)
+
+clean:
+	rm -rf build .venv

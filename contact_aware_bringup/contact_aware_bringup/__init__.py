@@ -1,0 +1,1 @@
+"""Plain-Python launchers, MCAP record and replay, and run reports."""

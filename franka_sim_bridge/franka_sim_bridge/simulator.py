@@ -1,0 +1,224 @@
+"""ROS-free Franka simulator core: MuJoCo physics at 1 kHz with the joint impedance law.
+
+``FrankaSim`` owns a compiled :class:`SceneModel` and a ``MjData``. It
+
+* applies the last valid joint position command ``q_cmd`` through the impedance law
+  ``tau = clip(Kq (q_cmd - q) - Dq dq + g(q), -tau_max, tau_max)`` (see ``scene_builder``);
+* validates commands (length, finite, inside the joint limits) and keeps the last valid one;
+* reports the measured state the way franka_ros2 does: ``q``, ``dq``, measured joint torques
+  ``tau_J``, the external torque estimate ``tau_ext`` (constraint forces on the arm joints,
+  i.e. contacts and joint limits, plus a configurable bias and Gaussian noise), the external
+  wrench in the base frame ``pinv(J_ee^T) tau_ext`` and the end-effector pose;
+* reports ground-truth contacts, one per (robot link, object) pair: the MuJoCo contact forces
+  between a link and a band or cabinet part summed into one normal force, its direction (force
+  on the robot) and the force-weighted contact point on the robot surface.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .config import RobotConfig, SceneConfig
+from .scene_builder import SceneModel, build_scene
+
+
+class CommandError(ValueError):
+    """A joint position command was rejected; the previous valid command is kept."""
+
+
+@dataclass
+class SimContact:
+    link: str
+    object: str
+    position: np.ndarray  # on the robot surface, world (= base) frame
+    normal: np.ndarray    # unit, direction of the force on the robot
+    force: float          # N, >= 0
+
+
+class FrankaSim:
+    def __init__(self, robot: RobotConfig, scene: SceneConfig | None, *, apply_pose_error=True,
+                 timestep=0.001, torque_bias=None, torque_noise_std=0.0, seed=0,
+                 q_init=None):
+        self.robot = robot
+        self.scene = scene
+        self.sm: SceneModel = build_scene(robot, scene, apply_pose_error=apply_pose_error,
+                                          timestep=timestep)
+        self.model = self.sm.model
+        self.data = mujoco.MjData(self.model)
+        self.n = robot.n
+        self.torque_bias = np.zeros(self.n) if torque_bias is None else np.asarray(torque_bias, float)
+        if self.torque_bias.shape != (self.n,):
+            raise ValueError(f"torque_bias must have {self.n} entries")
+        self.torque_noise_std = float(torque_noise_std)
+        self.rng = np.random.default_rng(seed)
+        self.rejected_commands = 0
+        self.accepted_commands = 0
+        self.unstable_steps = 0
+        self._jac = np.zeros((6, self.model.nv))
+        self._cforce = np.zeros(6)
+        self.reset(robot.home if q_init is None else q_init)
+
+    # ------------------------------------------------------------------ state
+    def reset(self, q):
+        q = self._check(q)
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self.sm.qpos_adr] = q
+        self.data.ctrl[:] = q
+        self.q_cmd = q.copy()
+        mujoco.mj_forward(self.model, self.data)
+        self._tau_noise = np.zeros(self.n)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.data.qpos[self.sm.qpos_adr].copy()
+
+    @property
+    def dq(self) -> np.ndarray:
+        return self.data.qvel[self.sm.dof_adr].copy()
+
+    @property
+    def tau_measured(self) -> np.ndarray:
+        """Measured joint torque tau_J: the drives' total torque (impedance + gravity)."""
+        return self.data.qfrc_actuator[self.sm.dof_adr].copy()
+
+    @property
+    def tau_ext_true(self) -> np.ndarray:
+        """External torque on the arm joints: contact and joint-limit constraint forces."""
+        return self.data.qfrc_constraint[self.sm.dof_adr].copy()
+
+    def external_torques(self) -> np.ndarray:
+        """tau_ext_hat as a Franka reports it: truth + bias + noise (noise drawn per step)."""
+        return self.tau_ext_true + self.torque_bias + self._tau_noise
+
+    def ee_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position and quaternion (x, y, z, w) in the base frame."""
+        s = self.sm.ee_site
+        R = self.data.site_xmat[s]
+        qwxyz = np.zeros(4)
+        mujoco.mju_mat2Quat(qwxyz, R)
+        return self.data.site_xpos[s].copy(), np.array([qwxyz[1], qwxyz[2], qwxyz[3], qwxyz[0]])
+
+    def ee_jacobian(self) -> np.ndarray:
+        """6 x n Jacobian (linear; angular) of the end-effector site, base frame."""
+        mujoco.mj_jacSite(self.model, self.data, self._jac[:3], self._jac[3:], self.sm.ee_site)
+        return self._jac[:, self.sm.dof_adr].copy()
+
+    def external_wrench(self, tau_ext=None) -> np.ndarray:
+        """[force; torque] at the end effector in the base frame: pinv(J^T) tau_ext."""
+        tau = self.external_torques() if tau_ext is None else tau_ext
+        J = self.ee_jacobian()
+        return np.linalg.lstsq(J.T, tau, rcond=1e-6)[0]
+
+    # ------------------------------------------------------------------ command
+    def _check(self, q) -> np.ndarray:
+        try:
+            q = np.asarray(q, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as e:
+            raise CommandError(f"command is not a numeric vector: {e}") from e
+        if q.shape != (self.n,):
+            raise CommandError(f"command has {q.size} values, expected {self.n}")
+        if not np.all(np.isfinite(q)):
+            raise CommandError("command contains NaN or inf")
+        out = np.nonzero((q < self.robot.q_min) | (q > self.robot.q_max))[0]
+        if out.size:
+            i = out[0]
+            raise CommandError(
+                f"command for {self.robot.joint_names[i]} = {q[i]:.4f} rad is outside "
+                f"[{self.robot.q_min[i]:.4f}, {self.robot.q_max[i]:.4f}]")
+        return q
+
+    def set_command(self, q_cmd):
+        """Set the joint position target. Raises CommandError (and keeps the last valid one)."""
+        try:
+            q = self._check(q_cmd)
+        except CommandError:
+            self.rejected_commands += 1
+            raise
+        self.q_cmd = q
+        self.data.ctrl[:] = q
+        self.accepted_commands += 1
+
+    # ------------------------------------------------------------------ physics
+    def step(self, n: int = 1):
+        for _ in range(n):
+            mujoco.mj_step(self.model, self.data)
+        w = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        if w:
+            self.unstable_steps += w
+            self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number = 0
+        if self.torque_noise_std > 0:
+            self._tau_noise = self.rng.normal(0.0, self.torque_noise_std, self.n)
+
+    @property
+    def unstable(self) -> bool:
+        return self.unstable_steps > 0
+
+    def contacts(self) -> list[SimContact]:
+        """Ground-truth contacts, merged per (link, object)."""
+        m, d, sm = self.model, self.data, self.sm
+        acc: dict[tuple[str, str], list] = {}
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if c.efc_address < 0:
+                continue
+            g1, g2 = c.geom[0], c.geom[1]
+            f1, f2 = c.flex[0], c.flex[1]
+            # identify robot side and object side
+            if g1 in sm.geom_link:
+                link, sign, other_g, other_f = sm.geom_link[g1], -1.0, g2, f2
+            elif g2 in sm.geom_link:
+                link, sign, other_g, other_f = sm.geom_link[g2], 1.0, g1, f1
+            else:
+                continue
+            if other_f >= 0:
+                obj = sm.flex_object.get(other_f, "")
+            else:
+                obj = sm.geom_object.get(other_g, "")
+            mujoco.mj_contactForce(m, d, i, self._cforce)
+            frame = c.frame.reshape(3, 3)
+            # force on geom2 is +f (contact frame), on geom1 -f
+            f_world = sign * (frame.T @ self._cforce[:3])
+            n12 = frame[0]
+            # point on the robot surface
+            p = c.pos + (-0.5 * c.dist * n12 if sign < 0 else 0.5 * c.dist * n12)
+            e = acc.setdefault((link, obj), [np.zeros(3), np.zeros(3), 0.0])
+            mag = float(np.linalg.norm(f_world))
+            e[0] += f_world
+            e[1] += mag * p
+            e[2] += mag
+        out = []
+        for (link, obj), (fv, pw, w) in acc.items():
+            fn = float(np.linalg.norm(fv))
+            if fn <= 1e-9 or w <= 0:
+                continue
+            out.append(SimContact(link, obj, pw / w, fv / fn, fn))
+        out.sort(key=lambda c: (c.link, c.object))
+        return out
+
+    def band_length(self, name: str) -> float:
+        v = self.sm.band_vertices(self.data, name)
+        return float(np.sum(np.linalg.norm(np.diff(v, axis=0), axis=1)))
+
+    def band_vertices(self, name: str) -> np.ndarray:
+        return self.sm.band_vertices(self.data, name)
+
+    def link_jacobian(self, link: str, point) -> np.ndarray:
+        """3 x n translational Jacobian of a point fixed to ``link`` (world coordinates)."""
+        b = self.sm.link_body[link]
+        jacp = np.zeros((3, self.model.nv))
+        mujoco.mj_jac(self.model, self.data, jacp, None, np.asarray(point, float), b)
+        return jacp[:, self.sm.dof_adr]
+
+
+def make_sim(robot_name="panda", scene_name: str | None = "stowing", **kw) -> FrankaSim:
+    from .config import load_robot, load_scene
+
+    scene = load_scene(scene_name) if scene_name else None
+    robot = load_robot(robot_name if scene is None else (robot_name or scene.robot))
+    return FrankaSim(robot, scene, **kw)
