@@ -74,7 +74,12 @@ if [ "$(cat "$VENV/.stamp-packages" 2>/dev/null)" != "$pkg_hash" ]; then
   log "installing the Python packages (editable)"
   args=()
   for p in "${PKGS[@]}"; do args+=(-e "$ROOT/$p"); done
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation "${args[@]}"
+  # compat mode: a path entry per package, so that the source folders of the same name in the
+  # repository root cannot shadow the packages as namespace packages.
+  mkdir -p build
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation \
+    --config-settings editable_mode=compat "${args[@]}" > build/pip-editable.log 2>&1 \
+    || { tail -40 build/pip-editable.log; exit 1; }
   echo "$pkg_hash" > "$VENV/.stamp-packages"
 fi
 log "ready ($VENV)"

@@ -1,0 +1,337 @@
+"""franka_sim_bridge: MuJoCo Franka simulator speaking the franka_ros2 driver's topics.
+
+Publishes (DESIGN.md section 3) ``/franka/joint_states`` every physics step, ``/joint_states``
+at ``viewer_rate``, external joint torques, external wrench and end-effector pose, the
+ground-truth ``/sim/contacts``, and ``/clock`` in lockstep mode. Subscribes to the
+joint position command ``/joint_impedance_controller/commands`` (7 values, joint order); a
+malformed command is logged, counted and ignored (the last valid command is kept).
+
+Modes (parameter ``mode``):
+
+* ``realtime``: one physics step per 1/rate s of wall clock; stamps use the wall clock, like the
+  robot. Late steps (finished after their deadline) are counted.
+* ``lockstep``: stamps use simulation time and ``/clock`` is published. After publishing the
+  state of step k the simulator waits until a command arrives (or ``lockstep_timeout`` of wall
+  time passed, counted) and then steps, so a closed loop is reproducible on any machine. With
+  ``lockstep_wait_first_command`` it does not advance before the first command arrives
+  (republishing the initial state every ``lockstep_timeout``).
+
+The node logs a summary on shutdown: steps, simulated time, real-time factor, late steps,
+lockstep timeouts, rejected commands, physics instabilities.
+"""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+import numpy as np
+
+from .ros_interface import ensure_local_discovery
+
+ensure_local_discovery()
+
+import rclpy  # noqa: E402
+from geometry_msgs.msg import PoseStamped, WrenchStamped  # noqa: E402
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from contact_aware_msgs.msg import Contact, ContactArray  # noqa: E402
+
+from . import ros_interface as ri  # noqa: E402
+from .config import ConfigError, load_robot, load_scene  # noqa: E402
+from .simulator import CommandError, FrankaSim  # noqa: E402
+
+
+class SimBridgeNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("franka_sim_bridge", **kwargs)
+        p = self.declare_parameter
+        p("scene", "stowing")
+        p("robot", "")
+        p("mode", "realtime")
+        p("rate", 1000.0)
+        p("lockstep_timeout", 0.1)
+        p("lockstep_wait_first_command", True)
+        p("home", [0.0])
+        p("apply_pose_error", True)
+        p("torque_bias", [0.0])
+        p("torque_noise_std", 0.0)
+        p("seed", 0)
+        p("viewer_rate", 30.0)
+        p("aux_rate", 100.0)        # pose and wrench
+        p("contacts_rate", 1000.0)  # /sim/contacts and external torques
+        p("duration", 0.0)          # simulated seconds, 0 = until shutdown
+        p("render_png", "")         # write a rendered frame of the scene at start
+        gp = lambda n: self.get_parameter(n).value  # noqa: E731
+
+        scene_name = gp("scene")
+        scene = load_scene(scene_name) if scene_name else None
+        robot = load_robot(gp("robot") or (scene.robot if scene else "panda"))
+        self.mode = gp("mode")
+        if self.mode not in ("realtime", "lockstep"):
+            raise ConfigError(f"parameter 'mode' must be realtime or lockstep, got '{self.mode}'")
+        rate = float(gp("rate"))
+        if not (100.0 <= rate <= 10000.0):
+            raise ConfigError(f"parameter 'rate' must be in [100, 10000] Hz, got {rate}")
+        self.dt = 1.0 / rate
+        home = list(gp("home"))
+        bias = list(gp("torque_bias"))
+        self.sim = FrankaSim(
+            robot, scene, apply_pose_error=bool(gp("apply_pose_error")), timestep=self.dt,
+            torque_bias=bias if len(bias) == robot.n else None,
+            torque_noise_std=float(gp("torque_noise_std")), seed=int(gp("seed")),
+            q_init=home if len(home) == robot.n else None)
+        self.robot = robot
+        self.lockstep_timeout = float(gp("lockstep_timeout"))
+        self.wait_first = bool(gp("lockstep_wait_first_command"))
+        self.duration = float(gp("duration"))
+        self.viewer_every = max(1, int(round(rate / max(gp("viewer_rate"), 1e-3))))
+        self.aux_every = max(1, int(round(rate / max(gp("aux_rate"), 1e-3))))
+        self.contacts_every = max(1, int(round(rate / max(gp("contacts_rate"), 1e-3))))
+
+        self.pub_js = self.create_publisher(JointState, ri.JOINT_STATES, ri.STATE_PUB_QOS)
+        self.pub_js_viewer = self.create_publisher(JointState, ri.JOINT_STATES_MERGED, ri.STATE_PUB_QOS)
+        self.pub_tau_ext = self.create_publisher(JointState, ri.EXTERNAL_TORQUES, ri.BEST_EFFORT_PUB_QOS)
+        self.pub_wrench = self.create_publisher(WrenchStamped, ri.EXTERNAL_WRENCH, ri.BEST_EFFORT_PUB_QOS)
+        self.pub_pose = self.create_publisher(PoseStamped, ri.CURRENT_POSE, ri.STATE_PUB_QOS)
+        self.pub_contacts = self.create_publisher(ContactArray, ri.SIM_CONTACTS, ri.STATE_PUB_QOS)
+        self.pub_clock = (self.create_publisher(Clock, ri.CLOCK, ri.CLOCK_QOS)
+                          if self.mode == "lockstep" else None)
+        self.create_subscription(Float64MultiArray, ri.COMMANDS, self._on_command, ri.COMMAND_QOS)
+
+        self._cmd_lock = threading.Lock()
+        self._cmd_event = threading.Event()
+        self._pending_cmd = None
+        self._got_command = False
+        self._stop = threading.Event()
+        self.steps = 0
+        self.late_steps = 0
+        self.lockstep_timeouts = 0
+        self.step_periods: list[float] = []
+        self._wall_start = None
+        self.finished = threading.Event()
+
+        png = gp("render_png")
+        if png:
+            from .render import render_png
+
+            ok, msg = render_png(self.sim, png)
+            (self.get_logger().info if ok else self.get_logger().warning)(msg)
+        self.get_logger().info(
+            f"{robot.name} in scene '{scene.name if scene else '-'}', mode {self.mode}, "
+            f"{rate:.0f} Hz, holding {np.round(self.sim.q_cmd, 3).tolist()}")
+        self._thread = threading.Thread(target=self._run, name="sim_loop", daemon=True)
+
+    def start(self):
+        self._thread.start()
+
+    # ---------------------------------------------------------------- commands
+    def _on_command(self, msg: Float64MultiArray):
+        data = list(msg.data)
+        try:
+            self.sim._check(data)
+        except CommandError as e:
+            self.sim.rejected_commands += 1
+            self.get_logger().warning(
+                f"rejected command ({self.sim.rejected_commands} so far): {e}; keeping the last valid command",
+                throttle_duration_sec=1.0)
+            return
+        with self._cmd_lock:
+            self._pending_cmd = data
+            self._got_command = True
+        self._cmd_event.set()
+
+    def _apply_pending(self):
+        with self._cmd_lock:
+            cmd, self._pending_cmd = self._pending_cmd, None
+        if cmd is not None:
+            self.sim.set_command(cmd)
+
+    # ---------------------------------------------------------------- loop
+    def _stamp(self):
+        if self.mode == "lockstep":
+            return ri.stamp_from_seconds(self.sim.time)
+        return self.get_clock().now().to_msg()
+
+    def _publish(self):
+        sim, k = self.sim, self.steps
+        stamp = self._stamp()
+        if self.pub_clock is not None:
+            self.pub_clock.publish(Clock(clock=stamp))
+        js = JointState()
+        js.header.stamp = stamp
+        js.header.frame_id = self.robot.base_frame
+        js.name = self.robot.joint_names
+        js.position = sim.q.tolist()
+        js.velocity = sim.dq.tolist()
+        js.effort = sim.tau_measured.tolist()
+        # Contacts and external torques go out before the joint state, so that a controller
+        # ticking on the joint state already holds the contacts of the same step.
+        if k % self.contacts_every == 0:
+            tau = sim.external_torques()
+            te = JointState()
+            te.header = js.header
+            te.name = self.robot.joint_names
+            te.effort = tau.tolist()
+            self.pub_tau_ext.publish(te)
+            ca = ContactArray()
+            ca.header = js.header
+            for c in sim.contacts():
+                m = Contact()
+                m.header = js.header
+                m.link, m.object, m.source = c.link, c.object, Contact.SOURCE_GROUND_TRUTH
+                m.position.x, m.position.y, m.position.z = (float(v) for v in c.position)
+                m.normal.x, m.normal.y, m.normal.z = (float(v) for v in c.normal)
+                m.force = float(c.force)
+                m.stiffness = float("nan")
+                m.stiffness_variance = float("nan")
+                ca.contacts.append(m)
+            self.pub_contacts.publish(ca)
+        if k % self.aux_every == 0:
+            pos, quat = sim.ee_pose()
+            ps = PoseStamped()
+            ps.header = js.header
+            ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (float(v) for v in pos)
+            (ps.pose.orientation.x, ps.pose.orientation.y, ps.pose.orientation.z,
+             ps.pose.orientation.w) = (float(v) for v in quat)
+            self.pub_pose.publish(ps)
+            w = sim.external_wrench()
+            ws = WrenchStamped()
+            ws.header = js.header
+            ws.wrench.force.x, ws.wrench.force.y, ws.wrench.force.z = (float(v) for v in w[:3])
+            ws.wrench.torque.x, ws.wrench.torque.y, ws.wrench.torque.z = (float(v) for v in w[3:])
+            self.pub_wrench.publish(ws)
+        self.pub_js.publish(js)
+        if k % self.viewer_every == 0:
+            self.pub_js_viewer.publish(js)
+
+    def _done(self):
+        return self._stop.is_set() or (self.duration > 0 and self.sim.time >= self.duration - 1e-9)
+
+    def _run(self):
+        try:
+            self._wall_start = time.perf_counter()
+            if self.mode == "lockstep":
+                self._run_lockstep()
+            else:
+                self._run_realtime()
+        except Exception as e:  # noqa: BLE001 - report and stop
+            self.get_logger().error(f"simulation loop failed: {e!r}")
+        finally:
+            self._wall_end = time.perf_counter()
+            self.finished.set()
+
+    def _run_lockstep(self):
+        self._cmd_event.clear()
+        self._publish()
+        if self.wait_first:
+            while not self._got_command and not self._stop.is_set():
+                if not self._cmd_event.wait(self.lockstep_timeout):
+                    self._publish()  # republish the initial state for late subscribers
+        while not self._done():
+            if not self._cmd_event.wait(self.lockstep_timeout):
+                self.lockstep_timeouts += 1
+            self._cmd_event.clear()
+            self._apply_pending()
+            self.sim.step()
+            self.steps += 1
+            self._publish()
+
+    def _run_realtime(self):
+        dt = self.dt
+        next_t = time.perf_counter()
+        last_start = None
+        self._publish()
+        while not self._done():
+            next_t += dt
+            now = time.perf_counter()
+            if next_t - now > 3e-4:
+                time.sleep(next_t - now - 3e-4)
+            while time.perf_counter() < next_t:
+                pass
+            start = time.perf_counter()
+            if last_start is not None:
+                self.step_periods.append(start - last_start)
+            last_start = start
+            self._apply_pending()
+            self.sim.step()
+            self.steps += 1
+            self._publish()
+            if time.perf_counter() > next_t + dt:
+                self.late_steps += 1
+                if time.perf_counter() > next_t + 20 * dt:  # fell far behind: resynchronise
+                    next_t = time.perf_counter()
+
+    def stop(self):
+        self._stop.set()
+        self._cmd_event.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
+
+    def summary(self) -> dict:
+        wall = (getattr(self, "_wall_end", None) or time.perf_counter()) - (self._wall_start or time.perf_counter())
+        per = np.asarray(self.step_periods) if self.step_periods else np.zeros(1)
+        s = {
+            "mode": self.mode,
+            "steps": self.steps,
+            "sim_time": self.sim.time,
+            "wall_time": wall,
+            "real_time_factor": self.sim.time / wall if wall > 0 else float("nan"),
+            "late_steps": self.late_steps,
+            "lockstep_timeouts": self.lockstep_timeouts,
+            "accepted_commands": self.sim.accepted_commands,
+            "rejected_commands": self.sim.rejected_commands,
+            "unstable_steps": self.sim.unstable_steps,
+        }
+        if self.mode == "realtime" and self.step_periods:
+            s.update(period_p50=float(np.percentile(per, 50)), period_p99=float(np.percentile(per, 99)),
+                     period_max=float(per.max()),
+                     on_time_share=1.0 - self.late_steps / max(self.steps, 1))
+        return s
+
+
+def format_summary(s: dict) -> str:
+    parts = [f"{s['steps']} steps, {s['sim_time']:.3f} s simulated in {s['wall_time']:.3f} s "
+             f"(real-time factor {s['real_time_factor']:.2f}), mode {s['mode']}"]
+    if s["mode"] == "realtime" and "period_p50" in s:
+        parts.append(f"late steps {s['late_steps']} ({100 * (1 - s['on_time_share']):.2f} %), step period "
+                     f"p50 {1e3 * s['period_p50']:.3f} ms p99 {1e3 * s['period_p99']:.3f} ms "
+                     f"max {1e3 * s['period_max']:.3f} ms")
+    else:
+        parts.append(f"lockstep timeouts {s['lockstep_timeouts']}")
+    parts.append(f"commands accepted {s['accepted_commands']} rejected {s['rejected_commands']}, "
+                 f"physics instabilities {s['unstable_steps']}")
+    return "; ".join(parts)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    try:
+        node = SimBridgeNode()
+    except (ConfigError, ValueError) as e:
+        print(f"franka_sim_bridge: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    node.start()
+    try:
+        while rclpy.ok() and not node.finished.is_set():
+            executor.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.stop()
+        summary = format_summary(node.summary())
+        print(f"[franka_sim_bridge] summary: {summary}", flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
