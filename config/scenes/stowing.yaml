@@ -47,4 +47,4 @@ scene:
     # Inside the bay, behind the bands: position (world) and orientation quaternion [x, y, z, w]
     # (the gripper points into the cabinet).
     position: [0.72, 0.0, 0.42]
-    orientation: [0.0, 0.7071068, 0.0, 0.7071068]
+    orientation: [0.7071068, 0.0, 0.7071068, 0.0]

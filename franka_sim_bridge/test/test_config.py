@@ -1,0 +1,53 @@
+"""Validation of the scene and robot files: errors name the field."""
+import textwrap
+
+import numpy as np
+import pytest
+import yaml
+
+from franka_sim_bridge.config import ConfigError, config_dir, load_robot, load_scene
+
+
+def test_shipped_files_load():
+    robot = load_robot("panda")
+    assert robot.n == 7 and robot.joint_names[0] == "panda_joint1"
+    assert robot.within_limits(robot.home)
+    fr3 = load_robot("fr3")
+    assert fr3.joint_names[3] == "fr3_joint4" and fr3.q_max[5] > robot.q_max[5]
+    scene = load_scene("stowing")
+    assert len(scene.bands) == 2 and scene.goal is not None
+    for band in scene.bands:
+        assert band.max_length >= band.anchor_distance > band.rest_length
+    assert np.linalg.norm(scene.pose_error[:3]) > 0.01
+
+
+def _write_variant(tmp_path, mutate):
+    data = yaml.safe_load((config_dir() / "scenes" / "stowing.yaml").read_text())
+    mutate(data["scene"])
+    p = tmp_path / "broken.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return str(p)
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda s: s.update(colour="red"), "scene.colour"),
+    (lambda s: s["bands"][0].pop("stiffness"), "scene.bands[0].stiffness"),
+    (lambda s: s["bands"][1].__setitem__("stiffness", -5.0), "scene.bands[1].stiffness"),
+    (lambda s: s["bands"][0].__setitem__("max_length", 0.3), "scene.bands[0].max_length"),
+    (lambda s: s["cabinet"]["boxes"][2].__setitem__("size", [0.4, -0.1, 0.02]), "scene.cabinet.boxes[2].size"),
+    (lambda s: s["cabinet"].__setitem__("pose", [0.5, 0.0]), "scene.cabinet.pose"),
+    (lambda s: s["goal"].__setitem__("orientation", [0.0, 0.0, 0.0, 2.0]), "scene.goal.orientation"),
+    (lambda s: s["bands"][0].__setitem__("strech", 1.0), "scene.bands[0].strech"),
+])
+def test_broken_scene_names_the_field(tmp_path, mutate, field):
+    path = _write_variant(tmp_path, mutate)
+    with pytest.raises(ConfigError) as e:
+        load_scene(path)
+    assert field in str(e.value)
+
+
+def test_not_yaml(tmp_path):
+    p = tmp_path / "x.yaml"
+    p.write_text(textwrap.dedent("scene: [unclosed\n"))
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_scene(str(p))

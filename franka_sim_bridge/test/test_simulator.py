@@ -1,0 +1,138 @@
+"""ROS-free tests of the scene builder and the simulator core (real MuJoCo physics)."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from franka_sim_bridge.config import load_robot, load_scene
+from franka_sim_bridge.simulator import CommandError, FrankaSim, make_sim
+
+HERE = Path(__file__).parent
+BAND_PUSH = str(HERE / "scenes" / "band_push.yaml")
+
+
+def ramp(sim, a, b, steps, hold=0):
+    for k in range(steps + hold):
+        sim.set_command(a + (b - a) * min(1.0, k / steps))
+        sim.step()
+
+
+def test_holds_still_without_command():
+    sim = make_sim()
+    p0, _ = sim.ee_pose()
+    sim.step(2000)  # 2 s of simulated time, no command: the home command is held
+    p1, _ = sim.ee_pose()
+    assert np.linalg.norm(p1 - p0) < 1e-3
+    assert not sim.unstable
+
+
+def test_joint_step_tracked_to_expected_steady_state():
+    sim = make_sim()
+    q_cmd = sim.robot.home.copy()
+    q_cmd[[0, 3, 5]] += [0.2, 0.15, -0.1]
+    sim.set_command(q_cmd)
+    sim.step(100)
+    early = np.abs(sim.q - q_cmd).max()
+    sim.step(2900)
+    # gravity is compensated and there is no contact: the impedance law's steady state is q_cmd
+    assert np.abs(sim.q - q_cmd).max() < 1e-3
+    assert early > 1e-2  # it is a step response, not a teleport
+    assert np.abs(sim.dq).max() < 1e-3
+
+
+def test_lockstep_core_is_deterministic():
+    def run():
+        sim = make_sim()
+        a = sim.robot.home
+        b = a + np.array([0.3, 0.4, 0.0, 0.3, 0.0, 0.2, 0.0])
+        ramp(sim, a, b, 800, 200)
+        return sim.q, sim.dq
+
+    (q1, d1), (q2, d2) = run(), run()
+    assert np.array_equal(q1, q2) and np.array_equal(d1, d2)
+
+
+def test_band_push_force_matches_stretched_band_and_external_torques():
+    sim = FrankaSim(load_robot("panda"), load_scene(BAND_PUSH))
+    a = sim.robot.home.copy()
+    b = a.copy()
+    b[1], b[3] = 0.0, -1.8  # shoulder and elbow forward: the hand presses into the band
+    ramp(sim, a, b, 1500, 1500)
+    assert not sim.unstable
+    contacts = sim.contacts()
+    assert contacts, "the hand should touch the band"
+    assert {c.object for c in contacts} == {"band"}
+    band = sim.scene.band("band")
+    length = sim.band_length("band")
+    assert length > band.rest_length + 0.02
+    # Static equilibrium of the band: force on the robot = anchor forces + band weight, with the
+    # tension of a linear spring of the configured stiffness, T = k (L - L_rest).
+    v = sim.band_vertices("band")
+    tension = band.stiffness * (length - band.rest_length)
+    u0 = (v[0] - v[1]) / np.linalg.norm(v[0] - v[1])
+    u1 = (v[-1] - v[-2]) / np.linalg.norm(v[-1] - v[-2])
+    f_model = tension * (u0 + u1) + band.mass * np.array([0.0, 0.0, -9.81])
+    f_sim = sum(c.normal * c.force for c in contacts)
+    assert np.linalg.norm(f_sim - f_model) < 0.2 * np.linalg.norm(f_model)
+    # External joint torques = Ju^T f of the ground-truth contacts.
+    tau_model = sum(sim.link_jacobian(c.link, c.position).T @ (c.normal * c.force) for c in contacts)
+    tau_ext = sim.external_torques()
+    assert np.linalg.norm(tau_ext - tau_model) < 0.1 * np.linalg.norm(tau_ext)
+    # The wrench estimate is consistent with the torques it comes from.
+    w = sim.external_wrench()
+    assert np.linalg.norm(sim.ee_jacobian().T @ w - tau_ext) < 0.1 * np.linalg.norm(tau_ext) + 1e-6
+
+
+def test_rigid_contact_with_cabinet_stops_link_and_force_rises():
+    sim = make_sim()
+    a = sim.robot.home.copy()
+    b = a.copy()
+    b[1], b[3] = 0.3, -2.0  # drives the wrist into the front edge of the bay ceiling
+    forces = []
+    for k in range(3000):
+        sim.set_command(a + (b - a) * min(1.0, k / 3000))
+        sim.step()
+        if k in (1550, 2999):
+            cab = [c for c in sim.contacts() if c.object.startswith("cabinet/")]
+            assert cab, f"no cabinet contact at step {k}"
+            forces.append(max(c.force for c in cab))
+            # the link is stopped at the surface: almost no penetration
+            pen = min(sim.data.contact[i].dist for i in range(sim.data.ncon))
+            assert pen > -2e-3
+    assert forces[1] > 1.2 * forces[0]
+    # the arm is held back: far from its command
+    assert np.abs(sim.q - b).max() > 0.05
+    assert not sim.unstable
+
+
+@pytest.mark.parametrize("bad", [
+    [0.0] * 6,
+    [float("nan")] + [0.0] * 6,
+    [float("inf")] * 7,
+    [5.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0],  # joint 1 beyond its limit
+    "not numbers",
+])
+def test_malformed_commands_are_rejected_and_last_valid_kept(bad):
+    sim = make_sim()
+    good = sim.robot.home + 0.05 * np.array([1, 0, 1, 0, 1, 0, 1])
+    sim.set_command(good)
+    with pytest.raises(CommandError):
+        sim.set_command(bad)
+    assert sim.rejected_commands == 1
+    np.testing.assert_array_equal(sim.q_cmd, good)
+    sim.step(1500)
+    assert np.abs(sim.q - good).max() < 2e-3
+
+
+def test_cabinet_pose_error_is_applied_by_simulator_only():
+    scene = load_scene("stowing")
+    robot = load_robot(scene.robot)
+    real = FrankaSim(robot, scene, apply_pose_error=True)
+    nominal = FrankaSim(robot, scene, apply_pose_error=False)
+    bid = real.sm.link_body  # robot bodies only; look up the cabinet body by name
+    import mujoco
+
+    cab = mujoco.mj_name2id(real.model, mujoco.mjtObj.mjOBJ_BODY, "cabinet")
+    d = real.data.xpos[cab] - nominal.data.xpos[cab]
+    np.testing.assert_allclose(d, scene.cabinet_transform(True)[:3, 3] - scene.cabinet_transform(False)[:3, 3])
+    assert np.linalg.norm(d) > 0.01 and bid
