@@ -1,0 +1,131 @@
+"""The simulator node over DDS: Franka topics, holding still, lockstep determinism, command
+validation and scene errors. Nodes run as child processes (python -m ...)."""
+import math
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from contact_aware_bringup.processes import ros_env
+from contact_aware_msgs.msg import ContactArray
+from franka_sim_bridge import ros_interface as ri
+from franka_sim_bridge.config import config_dir, load_robot
+
+SIM = "franka_sim_bridge.sim_bridge_node"
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+HOME = load_robot("panda").home
+
+
+def stamp(m):
+    return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+
+def test_publishes_franka_topics_and_holds_still(probe, launch):
+    js = probe.record(JointState, ri.JOINT_STATES)
+    viewer = probe.record(JointState, ri.JOINT_STATES_MERGED)
+    tau = probe.record(JointState, ri.EXTERNAL_TORQUES)
+    wrench = probe.record(WrenchStamped, ri.EXTERNAL_WRENCH)
+    pose = probe.record(PoseStamped, ri.CURRENT_POSE)
+    contacts = probe.record(ContactArray, ri.SIM_CONTACTS)
+    sim = launch(SIM, {"mode": "realtime", "scene": "stowing"})
+    assert probe.wait_for(lambda: all(len(x) > 2 for x in (js, viewer, tau, wrench, pose, contacts)), 60), sim.output
+    t0 = stamp(pose[-1])
+    p0 = pose[-1].pose.position
+    # two seconds of the robot's own time with no command
+    assert probe.wait_for(lambda: stamp(pose[-1]) > t0 + 2.0, 60), sim.output
+    p1 = pose[-1].pose.position
+    drift = math.dist((p0.x, p0.y, p0.z), (p1.x, p1.y, p1.z))
+    assert drift < 1e-3
+    m = js[-1]
+    assert list(m.name) == [f"panda_joint{i}" for i in range(1, 8)]
+    assert len(m.position) == len(m.velocity) == len(m.effort) == 7
+    np.testing.assert_allclose(m.position, HOME, atol=1e-3)
+    assert len(tau[-1].effort) == 7 and not tau[-1].position
+    assert contacts[-1].contacts == []  # home pose is clear of bands and cabinet
+    # /joint_states is the 30 Hz viewer copy of the 1 kHz stream (periods from the stamps)
+    fast = np.diff([stamp(x) for x in js])
+    slow = np.diff([stamp(x) for x in viewer])
+    assert fast.min() < 1.5e-3
+    assert 0.025 < np.median(slow) < 0.045
+    sim.stop()
+    assert "summary:" in sim.output and "real-time factor" in sim.output
+
+
+def _lockstep_run(probe, launch, name, steps=400):
+    """Drive the lockstep simulator with a fixed command sequence indexed by simulation time."""
+    dt = 1e-3
+    target = HOME + np.array([0.4, 0.3, -0.2, 0.4, 0.3, -0.3, 0.5])
+    pub = probe.node.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
+    states = {}
+
+    def on_state(m):
+        k = int(round(stamp(m) / dt))
+        if k not in states:
+            states[k] = (tuple(m.position), tuple(m.velocity))
+        a = min(1.0, k / 200.0)
+        pub.publish(Float64MultiArray(data=list(HOME + a * (target - HOME))))
+
+    sub = probe.node.create_subscription(JointState, ri.JOINT_STATES, on_state, RELIABLE)
+    clock = probe.record(Clock, ri.CLOCK)
+    sim = launch(SIM, {"mode": "lockstep", "scene": "stowing", "duration": steps * dt,
+                       "lockstep_timeout": 1.0}, name=name)
+    assert sim.wait(120) == 0, sim.output
+    probe.node.destroy_subscription(sub)
+    probe.node.destroy_publisher(pub)
+    assert clock, "lockstep publishes /clock"
+    assert "lockstep timeouts 0" in sim.output, sim.output
+    return states
+
+
+def test_lockstep_is_bit_identical_across_runs(probe, launch):
+    a = _lockstep_run(probe, launch, "run_a")
+    time.sleep(0.5)
+    b = _lockstep_run(probe, launch, "run_b")
+    ks = sorted(set(a) & set(b))
+    assert len(ks) >= 395 and ks[-1] >= 399
+    for k in ks:
+        assert a[k] == b[k], f"state {k} differs"
+    # and the arm really moved under the command
+    assert abs(a[ks[-1]][0][0] - HOME[0]) > 0.1
+
+
+def test_malformed_commands_are_rejected_and_last_valid_kept(probe, launch):
+    js = probe.record(JointState, ri.JOINT_STATES)
+    pub = probe.node.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
+    sim = launch(SIM, {"mode": "realtime", "scene": "stowing"})
+    assert probe.wait_for(lambda: len(js) > 5 and pub.get_subscription_count() > 0, 60), sim.output
+    good = HOME + np.array([0.1, 0.05, 0.0, 0.1, 0.0, 0.0, 0.1])
+    for _ in range(3):
+        pub.publish(Float64MultiArray(data=list(good)))
+        time.sleep(0.05)
+    bad = [[0.0] * 6, [math.nan] * 7, list(good[:6]) + [9.0]]
+    for b in bad:
+        pub.publish(Float64MultiArray(data=b))
+        time.sleep(0.05)
+    t_end = stamp(js[-1]) + 1.5
+    assert probe.wait_for(lambda: stamp(js[-1]) > t_end, 60)
+    np.testing.assert_allclose(js[-1].position, good, atol=2e-3)
+    assert all(math.isfinite(v) for v in js[-1].position)
+    sim.stop()
+    out = sim.output
+    assert "rejected command" in out and "rejected 3" in out, out
+    assert "has 6 values, expected 7" in out
+
+
+def test_broken_scene_file_names_the_field(tmp_path):
+    data = yaml.safe_load((config_dir() / "scenes" / "stowing.yaml").read_text())
+    data["scene"]["bands"][1]["stiffness"] = -100.0
+    bad = tmp_path / "bad_scene.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    r = subprocess.run([sys.executable, "-m", SIM, "--ros-args", "-p", f"scene:={bad}"],
+                       capture_output=True, text=True, env=ros_env(), timeout=60)
+    assert r.returncode == 2
+    assert "scene.bands[1].stiffness" in r.stderr and "must be > 0" in r.stderr
