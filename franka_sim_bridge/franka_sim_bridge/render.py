@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 
 
-def render_frame(sim, width=640, height=480, azimuth=150.0, elevation=-20.0, distance=2.0,
+def render_frame(sim, width=640, height=480, azimuth=35.0, elevation=-25.0, distance=1.9,
                  lookat=(0.45, 0.0, 0.4)) -> np.ndarray:
     os.environ.setdefault("MUJOCO_GL", "egl")
     renderer = mujoco.Renderer(sim.model, height, width)
