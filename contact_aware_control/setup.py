@@ -21,7 +21,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            
+            "controller = contact_aware_control.controller_node:main",
+            "stiffness_estimator = contact_aware_control.estimator_node:main",
         ],
     },
 )

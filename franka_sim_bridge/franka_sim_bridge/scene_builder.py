@@ -140,7 +140,7 @@ def _add_cabinet(world, scene: SceneConfig, apply_pose_error: bool):
     for box in scene.boxes:
         ET.SubElement(cab, "geom", name=CABINET_PREFIX + box.name, type="box",
                       pos=_fmt(box.pos), size=_fmt(box.size / 2), contype="0", conaffinity="1",
-                      condim="1", rgba="0.55 0.42 0.3 1", solref="0.002 1")
+                      condim="1", rgba="0.55 0.42 0.3 1", solref="0.01 1")
 
 
 def _add_band(world, scene: SceneConfig, band, apply_pose_error: bool):

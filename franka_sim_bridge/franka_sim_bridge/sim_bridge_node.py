@@ -220,7 +220,8 @@ class SimBridgeNode(Node):
             else:
                 self._run_realtime()
         except Exception as e:  # noqa: BLE001 - report and stop
-            self.get_logger().error(f"simulation loop failed: {e!r}")
+            if rclpy.ok() and not self._stop.is_set():
+                self.get_logger().error(f"simulation loop failed: {e!r}")
         finally:
             self._wall_end = time.perf_counter()
             self.finished.set()

@@ -1,0 +1,221 @@
+"""Contact-aware control QP (DESIGN.md section 1), solved every control tick with proxsuite.
+
+Decision variables, written as increments from the current tick so that the solver's absolute
+tolerance is a tolerance on motion, not on absolute angles::
+
+    x = [ a = q' - q,  b = q_cmd' - q_cmd,  d = f' - f,  s ]      (n, n, m, m)
+
+Problem (the paper's contact-aware QP, with a slack ``s`` on the force bound so that the QP
+stays feasible when a force already exceeds the limit, e.g. after an impact):
+
+    min   ||q_cmd' - q_ref'||^2 + eps ||q_cmd' - q_cmd||^2 + w_s ||s||^2 + w_1 1^T s
+    s.t.  Kq (q' - q_cmd') - Ju^T f' = 0              quasi-static impedance balance
+          C (f' - f) + Ju (q' - q) = 0                contact dynamics, compliance form
+          0 <= f' - s <= f_max,   s >= 0              force bound (f' >= 0 only for
+                                                      contacts pressing with f >= f_release)
+          |q_cmd' - q_cmd| <= dq_max                  step bound (per tick)
+          q_min <= q_cmd' <= q_max                    joint position limits
+
+``C = diag(c_i)``, ``c_i = 1/Kc_i`` (0 = rigid, the start value for an unknown contact).
+Each piece below says what it adds: objective terms, equalities, inequalities or bounds on the
+command increment. :meth:`ContactAwareQP.solve` assembles them and solves, warm-started from the
+previous tick's solution when the number of contacts did not change.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import proxsuite
+
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+
+
+@dataclass
+class ContactTerm:
+    """One contact as the QP sees it: reduced Jacobian, measured force, compliance."""
+
+    Ju: np.ndarray          # (n,) = n_i^T J(q, p_i)
+    force: float            # measured normal force f_i (N)
+    compliance: float = 0.0  # c_i = 1/Kc_i (m/N), 0 = rigid
+
+
+@dataclass
+class QPResult:
+    q_cmd: np.ndarray       # next command q_cmd'
+    q_pred: np.ndarray      # predicted q'
+    f_pred: np.ndarray      # predicted f'
+    status: int             # 0 solved, 1 fallback (hold)
+    message: str
+    solve_time: float       # s, wall time of assembly + solve
+    slack: float = 0.0
+
+
+@dataclass
+class _Problem:
+    n: int
+    m: int
+    H: np.ndarray = field(init=False)
+    g: np.ndarray = field(init=False)
+    A: np.ndarray = field(init=False)
+    b: np.ndarray = field(init=False)
+    C: np.ndarray = field(init=False)
+    l: np.ndarray = field(init=False)
+    u: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        n, m = self.n, self.m
+        self.nx = 2 * n + 2 * m
+        self.ia, self.ib = slice(0, n), slice(n, 2 * n)
+        self.id, self.is_ = slice(2 * n, 2 * n + m), slice(2 * n + m, 2 * n + 2 * m)
+        self.H = np.zeros((self.nx, self.nx))
+        self.g = np.zeros(self.nx)
+        self.A = np.zeros((n + m, self.nx))
+        self.b = np.zeros(n + m)
+        # inequality rows: command box (n), force bound (m), slack >= 0 (m)
+        self.C = np.zeros((n + 2 * m, self.nx))
+        self.l = np.full(n + 2 * m, -1e20)
+        self.u = np.full(n + 2 * m, 1e20)
+        self.C[:n, self.ib] = np.eye(n)
+
+    def reset(self):
+        self.H[:] = 0.0
+        self.g[:] = 0.0
+        self.A[:] = 0.0
+        self.b[:] = 0.0
+
+
+# ------------------------------------------------------------------------------ pieces
+def add_tracking(P: _Problem, q_cmd, q_ref):
+    """Objective ||q_cmd + b - q_ref||^2: H_bb += 2 I, g_b += 2 (q_cmd - q_ref)."""
+    P.H[P.ib, P.ib] += 2.0 * np.eye(P.n)
+    P.g[P.ib] += 2.0 * (q_cmd - q_ref)
+
+
+def add_smoothing(P: _Problem, eps):
+    """Objective eps ||b||^2 (the paper's eps ||q_cmd' - q_cmd||^2)."""
+    P.H[P.ib, P.ib] += 2.0 * eps * np.eye(P.n)
+
+
+def add_contact_dynamics(P: _Problem, Kq, q, q_cmd, contacts):
+    """Equalities. Impedance balance Kq (q' - q_cmd') - Ju^T f' = 0 in increments:
+    Kq a - Kq b - Ju^T d = -(Kq (q - q_cmd) - Ju^T f); contact dynamics C d + Ju a = 0."""
+    n, m = P.n, P.m
+    Kd = np.diag(Kq)
+    P.A[:n, P.ia] = Kd
+    P.A[:n, P.ib] = -Kd
+    r0 = Kq * (q - q_cmd)
+    for i, c in enumerate(contacts):
+        P.A[:n, 2 * n + i] = -c.Ju
+        r0 = r0 - c.Ju * c.force
+        P.A[n + i, P.ia] = c.Ju
+        P.A[n + i, 2 * n + i] = c.compliance
+    P.b[:n] = -r0
+    # tiny regularisation: a and d are determined by the equalities, keep H strictly convex
+    P.H[P.ia, P.ia] += 1e-9 * np.eye(n)
+    if m:
+        P.H[P.id, P.id] += 1e-9 * np.eye(m)
+
+
+def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_release):
+    """Inequalities 0 <= f + d - s <= f_max and s >= 0; objective w_s ||s||^2 + w_1 1^T s.
+
+    The lower bound f' >= 0 keeps the model from predicting a pulling contact (with several
+    nearly parallel contact rows the split of the force would otherwise be arbitrary, and a
+    negative share would let the others exceed the limit). It is left out for contacts already
+    below ``f_release``, so that the arm can always leave a contact."""
+    n, m = P.n, P.m
+    for i, c in enumerate(contacts):
+        row = n + i
+        P.C[row, :] = 0.0
+        P.C[row, 2 * n + i] = 1.0
+        P.C[row, 2 * n + m + i] = -1.0
+        P.u[row] = f_max - c.force
+        P.l[row] = -c.force if c.force >= f_release else -1e20
+        srow = n + m + i
+        P.C[srow, :] = 0.0
+        P.C[srow, 2 * n + m + i] = 1.0
+        P.l[srow], P.u[srow] = 0.0, 1e20
+    if m:
+        P.H[P.is_, P.is_] += 2.0 * w_slack * np.eye(m)
+        P.g[P.is_] += w_slack_linear
+
+
+def command_box(q_cmd, dq_max_tick, q_min, q_max):
+    """Bounds on b from the step bound |b| <= dq_max and the joint limits q_min <= q_cmd + b <= q_max."""
+    lo = np.maximum(-dq_max_tick, q_min - q_cmd)
+    hi = np.minimum(dq_max_tick, q_max - q_cmd)
+    return lo, hi
+
+
+# ------------------------------------------------------------------------------ solver
+class ContactAwareQP:
+    def __init__(self, Kq, q_min, q_max, dq_max_tick, *, eps=1e-4, w_slack=100.0,
+                 w_slack_linear=100.0, f_release=0.5, max_iter=1000):
+        self.Kq = np.asarray(Kq, float)
+        self.n = self.Kq.size
+        self.q_min, self.q_max = np.asarray(q_min, float), np.asarray(q_max, float)
+        self.dq_max_tick = np.broadcast_to(np.asarray(dq_max_tick, float), (self.n,)).copy()
+        self.eps, self.w_slack, self.w_slack_linear = eps, w_slack, w_slack_linear
+        self.max_iter, self.f_release = max_iter, f_release
+        self._problems: dict[int, _Problem] = {}
+        self._solvers: dict[int, object] = {}
+        self._warm: dict[int, bool] = {}
+
+    def _solver(self, m):
+        if m not in self._solvers:
+            P = _Problem(self.n, m)
+            qp = proxsuite.proxqp.dense.QP(P.nx, P.A.shape[0], P.C.shape[0])
+            qp.settings.eps_abs = 1e-8
+            qp.settings.eps_rel = 0.0
+            qp.settings.max_iter = self.max_iter
+            qp.settings.verbose = False
+            qp.settings.compute_timings = False
+            self._problems[m], self._solvers[m], self._warm[m] = P, qp, False
+        return self._problems[m], self._solvers[m]
+
+    def hold(self, q_cmd, msg, t0) -> QPResult:
+        """Fallback: keep the last command (clipped to the limits); the robot holds still."""
+        q_hold = np.clip(np.nan_to_num(q_cmd, nan=0.0), self.q_min, self.q_max)
+        return QPResult(q_hold, q_hold.copy(), np.zeros(0), 1, msg, time.perf_counter() - t0)
+
+    def solve(self, q, q_cmd, q_ref, contacts: list[ContactTerm], f_max: float) -> QPResult:
+        t0 = time.perf_counter()
+        q, q_cmd, q_ref = (np.asarray(v, float) for v in (q, q_cmd, q_ref))
+        if not (np.all(np.isfinite(q_cmd)) and np.all(np.isfinite(q)) and np.all(np.isfinite(q_ref))):
+            return self.hold(q_cmd if np.all(np.isfinite(q_cmd)) else q, "non-finite input", t0)
+        if not np.isfinite(f_max) or f_max <= 0:
+            return self.hold(q_cmd, "invalid force limit", t0)
+        for c in contacts:
+            if not (np.all(np.isfinite(c.Ju)) and np.isfinite(c.force) and np.isfinite(c.compliance)
+                    and c.compliance >= 0):
+                return self.hold(q_cmd, "non-finite contact data", t0)
+        lo, hi = command_box(q_cmd, self.dq_max_tick, self.q_min, self.q_max)
+        if np.any(lo > hi + 1e-12):
+            return self.hold(q_cmd, "command outside the joint limits", t0)
+        m = len(contacts)
+        P, qp = self._solver(m)
+        P.reset()
+        add_tracking(P, q_cmd, q_ref)
+        add_smoothing(P, self.eps)
+        add_contact_dynamics(P, self.Kq, q, q_cmd, contacts)
+        add_force_bound(P, contacts, f_max, self.w_slack, self.w_slack_linear, self.f_release)
+        P.l[:self.n], P.u[:self.n] = lo, hi
+        if self._warm[m]:
+            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            qp.update(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
+        else:
+            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
+            qp.init(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
+        qp.solve()
+        x = qp.results.x
+        if qp.results.info.status != _SOLVED or not np.all(np.isfinite(x)):
+            self._warm[m] = False
+            return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0)
+        self._warm[m] = True
+        b = np.clip(x[P.ib], lo, hi)  # remove solver-tolerance excursions
+        q_next = q_cmd + b
+        f_pred = np.array([c.force for c in contacts]) + x[P.id]
+        slack = float(x[P.is_].max()) if m else 0.0
+        return QPResult(q_next, q + x[P.ia], f_pred, 0, "solved", time.perf_counter() - t0, slack)

@@ -1,0 +1,126 @@
+"""Controller core (ROS-free): per tick, contacts -> reduced Jacobians -> control law -> command.
+
+Knows nothing of topics: the node feeds it states and contacts and publishes what it returns.
+The command never leaves the joint limits, never moves more than the step bound per tick, and
+holds the last command when an input is missing, stale or not finite.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from franka_sim_bridge.config import RobotConfig
+
+from .control_laws import LAWS
+from .control_qp import ContactTerm, QPResult
+from .robot_model import RobotModel
+from .trajectory import JointTrajectory
+
+
+@dataclass
+class ContactInput:
+    link: str
+    position: np.ndarray
+    normal: np.ndarray
+    force: float
+    stiffness: float = math.nan   # N/m; inf rigid, nan unknown (treated rigid)
+    object: str = ""
+
+
+def compliance_of(stiffness: float) -> float:
+    """c = 1/Kc; unknown (nan), rigid (inf) or non-positive -> 0 (rigid, the safe start)."""
+    if not math.isfinite(stiffness) or stiffness <= 0:
+        return 0.0
+    return 1.0 / stiffness
+
+
+@dataclass
+class TickOutput:
+    q_cmd: np.ndarray
+    q_ref: np.ndarray
+    result: QPResult
+    held: bool
+    reason: str = ""
+    contact_forces: list = field(default_factory=list)
+
+
+class ControllerCore:
+    def __init__(self, robot: RobotConfig, *, law="qp", rate=1000.0, velocity_scale=1.0,
+                 f_max=10.0, force_margin=0.05, eps=1e-4, model: RobotModel | None = None, **law_kw):
+        self.robot = robot
+        self.model = model or RobotModel(robot)
+        self.dq_max_tick = robot.dq_max * velocity_scale / rate
+        if law not in LAWS:
+            raise ValueError(f"unknown control law '{law}' (one of {sorted(LAWS)})")
+        kw = {"eps": eps} if law == "qp" else {}
+        kw.update(law_kw)
+        self.law = LAWS[law](robot.stiffness, robot.q_min, robot.q_max, self.dq_max_tick, **kw)
+        self.f_max = float(f_max)
+        # the QP bounds the predicted force at (1 - margin) f_max: a reserve for the transport
+        # delay of the contact measurement and the error of the linear contact model
+        self.force_margin = float(force_margin)
+        self.q_cmd: np.ndarray | None = None
+        self.q_hold: np.ndarray | None = None
+        self.trajectory: JointTrajectory | None = None
+        self.t_start = 0.0
+
+    def start(self, trajectory: JointTrajectory, t_now: float):
+        self.trajectory, self.t_start = trajectory, t_now
+
+    def stop_tracking(self):
+        self.trajectory = None
+        self.q_hold = None if self.q_cmd is None else self.q_cmd.copy()
+
+    def reference(self, t: float) -> np.ndarray:
+        if self.trajectory is not None:
+            return self.trajectory(t - self.t_start)
+        return self.q_hold
+
+    def contact_terms(self, q, contacts: list[ContactInput], q_contacts=None) -> list[ContactTerm]:
+        """Reduced Jacobians at q. Contacts measured at an earlier state ``q_contacts`` (one or
+        two ticks of transport delay) are brought forward with their own contact model,
+        f(q) = f(q_c) - Kc Ju (q - q_c), for soft contacts (rigid ones need no correction:
+        the robot cannot have moved along their normal)."""
+        self.model.update(q)
+        terms = []
+        for c in contacts:
+            Ju = self.model.reduced_jacobian(c.link, c.position, c.normal)
+            comp = compliance_of(c.stiffness)
+            f = float(c.force)
+            if q_contacts is not None and comp > 0:
+                f = max(0.0, f - float(Ju @ (q - q_contacts)) / comp)
+            terms.append(ContactTerm(Ju, f, comp))
+        return terms
+
+    def tick(self, t: float, q, contacts: list[ContactInput] | None, hold_reason: str = "",
+             q_contacts=None) -> TickOutput:
+        q = np.asarray(q, float)
+        if self.q_cmd is None:
+            if not np.all(np.isfinite(q)):
+                raise ValueError("first joint state is not finite")
+            self.q_cmd = np.clip(q, self.robot.q_min, self.robot.q_max)
+            self.q_hold = self.q_cmd.copy()
+        if self.q_hold is None:
+            self.q_hold = self.q_cmd.copy()
+        q_ref = self.reference(t)
+        forces = [c.force for c in contacts] if contacts else []
+        if hold_reason or contacts is None or not np.all(np.isfinite(q)):
+            reason = hold_reason or ("no contact information" if contacts is None else "joint state not finite")
+            res = QPResult(self.q_cmd.copy(), self.q_cmd.copy(), np.zeros(0), 1, reason, 0.0)
+            return TickOutput(self.q_cmd.copy(), q_ref, res, True, reason, forces)
+        try:
+            terms = self.contact_terms(q, contacts, q_contacts)
+        except ValueError as e:
+            res = QPResult(self.q_cmd.copy(), self.q_cmd.copy(), np.zeros(0), 1, str(e), 0.0)
+            return TickOutput(self.q_cmd.copy(), q_ref, res, True, str(e), forces)
+        res = self.law.command(q, self.q_cmd, q_ref, terms, self.f_max * (1.0 - self.force_margin))
+        q_next = res.q_cmd
+        # last line of defence: limits and step bound, whatever the law returned
+        if not np.all(np.isfinite(q_next)):
+            q_next = self.q_cmd.copy()
+        q_next = np.clip(q_next, self.q_cmd - self.dq_max_tick, self.q_cmd + self.dq_max_tick)
+        q_next = np.clip(q_next, self.robot.q_min, self.robot.q_max)
+        self.q_cmd = q_next
+        return TickOutput(q_next.copy(), q_ref, res, res.status != 0, res.message if res.status else "", forces)

@@ -1,0 +1,290 @@
+"""contact_aware_controller: one control tick per /franka/joint_states message.
+
+read (joint state, latest estimated contacts) -> update (control law) -> write (joint position
+command on /joint_impedance_controller/commands), as in ros2_control. Tracks trajectories sent
+on the ExecuteTrajectory action, interpolated in the time of the joint-state stamps (simulation
+time in lockstep). Publishes ControllerStatus every ``status_decimation`` ticks.
+
+Watchdog: a joint state whose stamp is older than ``state_timeout`` (node clock), or contacts
+older than ``contacts_timeout`` relative to the state, make the controller hold its last command
+and report HOLDING; the trajectory clock pauses meanwhile. A joint state with wrong names or a
+non-finite value is ignored (no command is sent for it). The command never leaves the joint
+limits or jumps more than the per-tick step bound.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from franka_sim_bridge.ros_interface import ensure_local_discovery
+
+ensure_local_discovery()
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.action import ActionServer, CancelResponse, GoalResponse  # noqa: E402
+from rclpy.executors import ExternalShutdownException  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.task import Future  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from contact_aware_msgs.action import ExecuteTrajectory  # noqa: E402
+from contact_aware_msgs.msg import ContactArray, ControllerStatus  # noqa: E402
+from franka_sim_bridge import ros_interface as ri  # noqa: E402
+from franka_sim_bridge.config import ConfigError, load_robot  # noqa: E402
+
+from .controller import ControllerCore  # noqa: E402
+from .ros_conversions import contacts_from_msg, joint_positions  # noqa: E402
+from .trajectory import TrajectoryError, validate_trajectory  # noqa: E402
+
+R = ExecuteTrajectory.Result
+
+
+class _Goal:
+    def __init__(self, handle, traj, f_max, tol, t0, q0):
+        self.handle, self.traj, self.f_max, self.tol = handle, traj, f_max, tol
+        self.t0 = t0
+        self.done = Future()
+        self.max_force = 0.0
+        self.dist0 = max(float(np.linalg.norm(traj.goal - q0)), 1e-9)
+        self.best_err = math.inf
+        self.best_t = t0
+        self.wall0 = time.monotonic()
+
+
+class ControllerNode(Node):
+    def __init__(self):
+        super().__init__("contact_aware_controller")
+        p = self.declare_parameter
+        p("robot", "panda")
+        p("law", "qp")
+        p("force_limit", 10.0)
+        p("force_margin", 0.05)
+        p("velocity_scale", 1.0)
+        p("eps", 1e-4)
+        p("goal_tolerance", 0.01)
+        p("state_timeout", 0.1)
+        p("contacts_timeout", 0.05)
+        p("status_decimation", 10)
+        p("stuck_time", 1.0)
+        p("settle_timeout", 5.0)
+        p("nullspace_force", 5.0)
+        gp = lambda n: self.get_parameter(n).value  # noqa: E731
+        self.robot = load_robot(gp("robot"))
+        self.f_max = float(gp("force_limit"))
+        if not (self.f_max > 0 and math.isfinite(self.f_max)):
+            raise ConfigError(f"force_limit must be > 0, got {self.f_max}")
+        law = gp("law")
+        kw = {"f_desired": float(gp("nullspace_force"))} if law == "nullspace" else {}
+        self.core = ControllerCore(self.robot, law=law, f_max=self.f_max,
+                                   velocity_scale=float(gp("velocity_scale")), eps=float(gp("eps")),
+                                   force_margin=float(gp("force_margin")), **kw)
+        self.tol = float(gp("goal_tolerance"))
+        self.state_timeout = float(gp("state_timeout"))
+        self.contacts_timeout = float(gp("contacts_timeout"))
+        self.status_every = max(1, int(gp("status_decimation")))
+        self.stuck_time = float(gp("stuck_time"))
+        self.settle_timeout = float(gp("settle_timeout"))
+
+        self.pub_cmd = self.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
+        self.pub_status = self.create_publisher(ControllerStatus, ri.CONTROLLER_STATUS, ri.STATE_PUB_QOS)
+        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS)
+        self.create_subscription(ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS)
+        self.action = ActionServer(self, ExecuteTrajectory, ri.EXECUTE_TRAJECTORY,
+                                   execute_callback=self._execute, goal_callback=lambda g: GoalResponse.ACCEPT,
+                                   cancel_callback=lambda g: CancelResponse.ACCEPT)
+        self.contacts_msg = None
+        self.goal: _Goal | None = None
+        self.pending = []
+        self.ticks = 0
+        self.late_ticks = 0
+        self.bad_states = 0
+        self.last_q = None
+        self.last_t = None
+        self.mode = ControllerStatus.MODE_IDLE
+        self.message = ""
+        self.paused_since = None
+        self.contact_age_hist = {}
+        self.state_history: dict[int, np.ndarray] = {}  # ms stamp -> q, for contact delay
+        self.get_logger().info(
+            f"contact-aware controller ({law}) for {self.robot.name}, force limit {self.f_max} N")
+
+    # ----------------------------------------------------------------- inputs
+    def _on_contacts(self, msg):
+        self.contacts_msg = msg
+
+    def _on_state(self, msg):
+        t_in = time.perf_counter()
+        q = joint_positions(msg, self.robot.joint_names)
+        if q is None:
+            self.bad_states += 1
+            self.get_logger().warning("ignoring a joint state with wrong names or non-finite values",
+                                      throttle_duration_sec=1.0)
+            return
+        t = ri.seconds_from_stamp(msg.header.stamp)
+        now = self.get_clock().now().nanoseconds * 1e-9
+        hold = ""
+        if now - t > self.state_timeout:
+            hold = f"stale joint state ({now - t:.3f} s old)"
+        contacts = None
+        cm = self.contacts_msg
+        if cm is None:
+            hold = hold or "no contact information yet"
+        elif t - ri.seconds_from_stamp(cm.header.stamp) > self.contacts_timeout:
+            hold = hold or f"stale contacts ({t - ri.seconds_from_stamp(cm.header.stamp):.3f} s old)"
+        else:
+            age = int(round((t - ri.seconds_from_stamp(cm.header.stamp)) * 1000))
+            self.contact_age_hist[age] = self.contact_age_hist.get(age, 0) + 1
+            try:
+                contacts = contacts_from_msg(cm)
+            except ValueError as e:
+                hold = hold or str(e)
+        # the trajectory clock pauses while holding
+        if hold and self.paused_since is None:
+            self.paused_since = t
+        elif not hold and self.paused_since is not None:
+            self.core.t_start += t - self.paused_since
+            if self.goal is not None:
+                self.goal.best_t += t - self.paused_since
+            self.paused_since = None
+        q_c = None
+        if contacts:
+            q_c = self.state_history.get(int(round(ri.seconds_from_stamp(cm.header.stamp) * 1000)))
+        self.state_history[int(round(t * 1000))] = q
+        if len(self.state_history) > 50:
+            self.state_history.pop(next(iter(self.state_history)))
+        out = self.core.tick(t, q, contacts, hold, q_contacts=q_c)
+        self.pub_cmd.publish(Float64MultiArray(data=out.q_cmd.tolist()))
+        dt = time.perf_counter() - t_in
+        self.ticks += 1
+        if dt > 1e-3:
+            self.late_ticks += 1
+        self.last_q, self.last_t = q, t
+        self.mode = (ControllerStatus.MODE_HOLDING if out.held and hold else
+                     ControllerStatus.MODE_TRACKING if self.goal is not None else ControllerStatus.MODE_IDLE)
+        self.message = out.reason
+        self._start_pending(t, q)
+        self._goal_step(t, q, out)
+        if self.ticks % self.status_every == 0:
+            self._publish_status(msg.header.stamp, q, out, dt)
+
+    def _publish_status(self, stamp, q, out, dt):
+        s = ControllerStatus()
+        s.header.stamp = stamp
+        s.mode, s.message = self.mode, self.message
+        s.q, s.q_ref, s.q_cmd = q.tolist(), [float(v) for v in out.q_ref], out.q_cmd.tolist()
+        s.contact_forces = [float(f) for f in out.contact_forces]
+        s.predicted_forces = [float(f) for f in out.result.f_pred]
+        s.max_contact_force = float(max(out.contact_forces, default=0.0))
+        s.force_limit = self.core.f_max
+        s.tracking_error = float(np.linalg.norm(out.q_ref - q))
+        s.qp_solve_time = float(out.result.solve_time)
+        s.tick_compute_time = float(dt)
+        s.ticks, s.late_ticks = self.ticks, self.late_ticks
+        s.qp_status = int(out.result.status)
+        self.pub_status.publish(s)
+
+    # ----------------------------------------------------------------- action
+    async def _execute(self, handle):
+        req = handle.request
+        if self.last_q is None:
+            handle.abort()
+            return R(error_code=R.FAULT, message="no joint state received yet")
+        try:
+            jt = req.trajectory
+            times = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in jt.points]
+            traj = validate_trajectory(jt.joint_names, times, [list(p.positions) for p in jt.points],
+                                       self.robot, q_now=self.last_q)
+        except TrajectoryError as e:
+            handle.abort()
+            return R(error_code=R.INVALID_GOAL, message=str(e))
+        f_max = req.force_limit if req.force_limit > 0 else self.f_max
+        if not math.isfinite(f_max):
+            handle.abort()
+            return R(error_code=R.INVALID_GOAL, message="force_limit is not finite")
+        tol = req.goal_tolerance if req.goal_tolerance > 0 else self.tol
+        if self.goal is not None:  # preempt
+            self._finish(R.CANCELED, "preempted by a new goal")
+        g = _Goal(handle, traj, f_max, tol, None, self.last_q)
+        self.pending.append(g)
+        result = await g.done
+        return result
+
+    def _start_pending(self, t, q):
+        if not self.pending:
+            return
+        g = self.pending.pop(-1)
+        g.t0 = g.best_t = t
+        self.core.f_max = g.f_max
+        self.core.start(g.traj, t)
+        self.goal = g
+
+    def _goal_step(self, t, q, out):
+        g = self.goal
+        if g is None:
+            return
+        g.max_force = max(g.max_force, max(out.contact_forces, default=0.0))
+        err = float(np.abs(q - g.traj.goal).max())
+        if g.handle.is_cancel_requested:
+            self._finish(R.CANCELED, "canceled", err, t, cancel=True)
+            return
+        elapsed = t - self.core.t_start
+        if err < g.best_err - 1e-4:
+            g.best_err, g.best_t = err, t
+        if elapsed >= g.traj.duration and err <= g.tol:
+            self._finish(R.SUCCESS, "reached the goal", err, t)
+            return
+        at_limit = max(out.contact_forces, default=0.0) >= 0.9 * self.core.f_max
+        if at_limit and t - g.best_t > self.stuck_time:
+            self._finish(R.STUCK, f"no progress for {self.stuck_time:.1f} s with a contact force at the limit", err, t)
+            return
+        if elapsed > g.traj.duration + self.settle_timeout:
+            self._finish(R.STUCK, f"goal not reached {self.settle_timeout:.1f} s after the trajectory end "
+                                  f"(error {err:.4f} rad)", err, t)
+            return
+        if self.ticks % 20 == 0:
+            fb = ExecuteTrajectory.Feedback(
+                progress=float(np.clip(1.0 - np.linalg.norm(q - g.traj.goal) / g.dist0, 0.0, 1.0)),
+                tracking_error=float(np.linalg.norm(out.q_ref - q)), max_contact_force=float(g.max_force))
+            g.handle.publish_feedback(fb)
+
+    def _finish(self, code, message, err=math.nan, t=None, cancel=False):
+        g = self.goal
+        self.goal = None
+        self.core.stop_tracking()
+        res = R(error_code=code, message=message, final_error=float(err), max_contact_force=float(g.max_force),
+                duration=float((t - g.t0) if (t is not None and g.t0 is not None) else 0.0))
+        if code == R.SUCCESS:
+            g.handle.succeed()
+        elif cancel:
+            g.handle.canceled()
+        else:
+            g.handle.abort()
+        g.done.set_result(res)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    try:
+        node = ControllerNode()
+    except (ConfigError, ValueError) as e:
+        print(f"contact_aware_controller: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        ages = ", ".join(f"{k} ms: {v}" for k, v in sorted(node.contact_age_hist.items()))
+        print(f"[contact_aware_controller] {node.ticks} ticks, {node.late_ticks} late (> 1 ms), "
+              f"{node.bad_states} bad states; contact age at tick: {ages}", flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

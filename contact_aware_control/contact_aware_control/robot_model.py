@@ -1,0 +1,73 @@
+"""Kinematics of the arm from the robot description (pinocchio), in the config's joint order.
+
+ROS-free. The example-robot-data URDF is loaded with pinocchio, the finger joints are locked, and
+joints/frames are renamed for FR3 as in ``config/robots/fr3.yaml``. The reduced contact Jacobian
+of DESIGN.md is ``Ju_i = n_i^T J(q, p_i)`` (1 x 7), with ``J(q, p)`` the translational Jacobian
+of the point ``p`` (world = base frame) moving with link ``l_i``.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from franka_sim_bridge.config import RobotConfig
+
+
+class RobotModel:
+    def __init__(self, robot: RobotConfig):
+        self.robot = robot
+        text = robot.urdf_file().read_text()
+        if robot.rename_from:
+            text = text.replace(f'"{robot.rename_from}', f'"{robot.rename_to}')
+        full = pin.buildModelFromXML(text)
+        keep = set(robot.joint_names)
+        lock = [full.getJointId(n) for n in full.names[1:] if n not in keep]
+        self.model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+        names = list(self.model.names[1:])
+        if names != robot.joint_names:
+            raise ValueError(f"robot description joints {names} differ from the config's {robot.joint_names}")
+        self.data = self.model.createData()
+        self.n = self.model.nq
+        for link in robot.link_names + [robot.ee_frame]:
+            if not self.model.existFrame(link):
+                raise ValueError(f"robot description has no frame '{link}'")
+        self._frame = {f.name: i for i, f in enumerate(self.model.frames)}
+        self.ee_frame_id = self._frame[robot.ee_frame]
+        # cross-check of the config against the description (Franka datasheet values)
+        lo, hi = self.model.lowerPositionLimit, self.model.upperPositionLimit
+        if np.any(robot.q_min < lo - 1e-3) or np.any(robot.q_max > hi + 1e-3):
+            raise ValueError("config joint limits exceed the robot description's limits")
+        self._q = None
+
+    def frame_id(self, name: str) -> int:
+        try:
+            return self._frame[name]
+        except KeyError:
+            raise ValueError(f"unknown frame '{name}'") from None
+
+    def update(self, q):
+        """Forward kinematics and joint Jacobians at q (call once per tick)."""
+        q = np.asarray(q, dtype=float)
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        self._q = q
+
+    def frame_pose(self, name_or_id) -> pin.SE3:
+        fid = name_or_id if isinstance(name_or_id, int) else self.frame_id(name_or_id)
+        return self.data.oMf[fid]
+
+    def point_jacobian(self, link: str, point) -> np.ndarray:
+        """3 x n translational Jacobian of a world point fixed to ``link`` (after update)."""
+        fid = self.frame_id(link)
+        J = pin.getFrameJacobian(self.model, self.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        r = np.asarray(point, float) - self.data.oMf[fid].translation
+        # v_p = v_o + w x r  =>  J_p = J_v - [r]x J_w
+        return J[:3] + np.cross(J[3:].T, r).T
+
+    def reduced_jacobian(self, link: str, point, normal) -> np.ndarray:
+        """Ju = n^T J(q, p): 1 x n row."""
+        return np.asarray(normal, float) @ self.point_jacobian(link, point)
+
+    def ee_jacobian(self) -> np.ndarray:
+        return pin.getFrameJacobian(self.model, self.data, self.ee_frame_id,
+                                    pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)

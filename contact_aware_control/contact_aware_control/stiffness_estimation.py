@@ -1,0 +1,133 @@
+"""Online contact-stiffness identification (DESIGN.md section 1), ROS-free.
+
+Per contact, recursive least squares on the compliance form of the linear contact model
+
+    f(k+1) - f(k) = -Kc Ju dq     <=>     y = c * phi,   y = Ju dq,  phi = -(f(k+1) - f(k)),
+
+estimating the compliance ``c = 1/Kc`` (start ``c = 0``: rigid, the paper's initial estimate
+``Kc = +inf``), with a forgetting factor ``lam``, an excitation gate (no update while
+``|Ju dq|`` is below the displacement noise), a variance output and a reset whenever a contact
+appears or disappears. Samples are taken over ``interval`` ticks so that the increments rise
+above sensor noise.
+
+Contacts are associated across ticks by link (and object, when both name one) and proximity.
+Contacts with the same named object (one band touching several links) share one estimate: the
+stiffness belongs to the object, and the contacts of one band are coupled through its tension,
+so per-contact regressions on them are confounded (each link's force also changes with the
+other links' motion). The shared estimate is reset when the object's last contact disappears;
+contacts with an unknown object (empty name) have their own estimate, reset with the contact.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Compliance:
+    """Scalar RLS on y = c phi with forgetting."""
+
+    lam: float = 0.98
+    p0: float = 1e3              # prior inverse information of c (1/N^2): data dominate after a few samples
+    c: float = 0.0
+    P: float = field(init=False)
+    noise_var: float = 1e-10     # running estimate of the residual variance (m^2)
+    updates: int = 0
+
+    def __post_init__(self):
+        self.P = self.p0
+
+    def update(self, y: float, phi: float):
+        denom = self.lam + phi * self.P * phi
+        k = self.P * phi / denom
+        r = y - self.c * phi
+        self.c = max(0.0, self.c + k * r)
+        self.P = (self.P - k * phi * self.P) / self.lam
+        self.P = min(self.P, 10 * self.p0)
+        self.noise_var = 0.95 * self.noise_var + 0.05 * r * r
+        self.updates += 1
+
+    @property
+    def stiffness(self) -> float:
+        return math.inf if self.c <= 1e-9 else 1.0 / self.c
+
+    @property
+    def compliance_variance(self) -> float:
+        """Cov(c) = sigma^2 P (P is the RLS inverse information, sigma^2 the residual variance)."""
+        return max(self.noise_var, 1e-14) * self.P
+
+    @property
+    def stiffness_variance(self) -> float:
+        """Delta method: var(K) = var(c) / c^4; inf while the estimate is rigid, nan before data."""
+        if self.updates == 0:
+            return math.nan
+        if self.c <= 1e-9:
+            return math.inf
+        return self.compliance_variance / self.c ** 4
+
+
+@dataclass
+class Track:
+    link: str
+    object: str
+    position: np.ndarray
+    est: Compliance
+    hist_q: list = field(default_factory=list)
+    hist_f: list = field(default_factory=list)
+    age: int = 0
+
+
+class StiffnessEstimator:
+    """Keeps one RLS per contact track; call :meth:`update` once per tick."""
+
+    def __init__(self, *, interval=10, lam=0.98, p0=1e3, y_noise=1e-4, f_noise=0.05,
+                 match_radius=0.05):
+        self.interval, self.lam, self.p0 = int(interval), lam, p0
+        self.y_noise, self.f_noise, self.match_radius = y_noise, f_noise, match_radius
+        self.tracks: list[Track] = []
+
+    def _match(self, link, obj, pos, free):
+        best, best_d = None, self.match_radius
+        for t in free:
+            if t.link != link or (t.object and obj and t.object != obj):
+                continue
+            d = float(np.linalg.norm(t.position - pos))
+            if d <= best_d:
+                best, best_d = t, d
+        return best
+
+    def _estimator_for(self, obj, live):
+        if obj:
+            for t in live:
+                if t.object == obj:
+                    return t.est
+        return Compliance(self.lam, self.p0)
+
+    def update(self, q, contacts, Ju_of):
+        """``contacts``: list of (link, object, position, force); ``Ju_of(i)`` -> reduced Jacobian
+        row of contact i at q. Returns [(stiffness, variance)] in the order of ``contacts``."""
+        q = np.asarray(q, float)
+        free = list(self.tracks)
+        new_tracks, out = [], []
+        for i, (link, obj, pos, force) in enumerate(contacts):
+            pos = np.asarray(pos, float)
+            t = self._match(link, obj, pos, free)
+            if t is None:
+                t = Track(link, obj, pos, self._estimator_for(obj, new_tracks + free))
+            else:
+                free.remove(t)
+            t.position = pos
+            t.hist_q.append(q)
+            t.hist_f.append(float(force))
+            if len(t.hist_q) > self.interval:
+                q0, f0 = t.hist_q.pop(0), t.hist_f.pop(0)
+                y = float(Ju_of(i) @ (q - q0))
+                phi = -(float(force) - f0)
+                if abs(y) > self.y_noise and abs(phi) > self.f_noise:
+                    t.est.update(y, phi)
+            t.age += 1
+            new_tracks.append(t)
+        self.tracks = new_tracks  # unmatched tracks ended: their contact disappeared (reset)
+        return [(t.est.stiffness, t.est.stiffness_variance) for t in new_tracks]

@@ -1,0 +1,77 @@
+"""Joint trajectories for the controller: validation (clear errors) and interpolation in time."""
+from __future__ import annotations
+
+import numpy as np
+
+
+class TrajectoryError(ValueError):
+    pass
+
+
+class JointTrajectory:
+    """Piecewise-linear interpolation of joint positions ``positions[i]`` at ``times[i]`` (s,
+    from the start of execution); holds the last point after the end."""
+
+    def __init__(self, times, positions):
+        self.times = np.asarray(times, float)
+        self.positions = np.asarray(positions, float)
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+    def __call__(self, t: float) -> np.ndarray:
+        t = float(np.clip(t, self.times[0], self.times[-1]))
+        i = int(np.searchsorted(self.times, t, side="right")) - 1
+        if i >= len(self.times) - 1:
+            return self.positions[-1].copy()
+        t0, t1 = self.times[i], self.times[i + 1]
+        a = (t - t0) / (t1 - t0)
+        return (1 - a) * self.positions[i] + a * self.positions[i + 1]
+
+    @property
+    def goal(self) -> np.ndarray:
+        return self.positions[-1].copy()
+
+
+def validate_trajectory(joint_names, times, positions, robot, q_now=None, max_start_gap=0.1) -> JointTrajectory:
+    """Check a trajectory against the robot; reorders joints into the robot's order.
+
+    Rejects: wrong or duplicate joint names or count, empty trajectory, wrong point size,
+    NaN/inf, non-increasing times, positions outside the joint limits, and (given ``q_now``) a
+    first point farther than ``max_start_gap`` rad from the current position."""
+    names = list(joint_names)
+    if len(names) != robot.n or len(set(names)) != len(names):
+        raise TrajectoryError(f"trajectory has {len(names)} joint names, expected the {robot.n} joints {robot.joint_names}")
+    unknown = [n for n in names if n not in robot.joint_names]
+    if unknown:
+        raise TrajectoryError(f"unknown joint names {unknown}; expected {robot.joint_names}")
+    if len(positions) == 0:
+        raise TrajectoryError("trajectory has no points")
+    order = [names.index(n) for n in robot.joint_names]
+    P = []
+    for k, p in enumerate(positions):
+        if len(p) != robot.n:
+            raise TrajectoryError(f"point {k} has {len(p)} positions, expected {robot.n}")
+        P.append([p[i] for i in order])
+    P = np.asarray(P, float)
+    T = np.asarray(times, float)
+    if not np.all(np.isfinite(P)):
+        raise TrajectoryError("trajectory positions contain NaN or inf")
+    if not np.all(np.isfinite(T)):
+        raise TrajectoryError("trajectory times contain NaN or inf")
+    if T[0] < 0 or np.any(np.diff(T) <= 0):
+        raise TrajectoryError("trajectory times must be >= 0 and strictly increasing")
+    lo, hi = P < robot.q_min - 1e-9, P > robot.q_max + 1e-9
+    if lo.any() or hi.any():
+        k, j = np.argwhere(lo | hi)[0]
+        raise TrajectoryError(
+            f"point {k}: {robot.joint_names[j]} = {P[k, j]:.4f} rad is outside "
+            f"[{robot.q_min[j]:.4f}, {robot.q_max[j]:.4f}]")
+    if q_now is not None and np.abs(P[0] - q_now).max() > max_start_gap and T[0] == 0:
+        raise TrajectoryError(f"the first point is {np.abs(P[0] - q_now).max():.3f} rad from the current position")
+    if T[0] > 0 and q_now is not None:
+        # start from where the robot is
+        T = np.concatenate([[0.0], T])
+        P = np.vstack([q_now, P])
+    return JointTrajectory(T, P)

@@ -1,0 +1,68 @@
+"""Helpers for closed-loop tests: send an ExecuteTrajectory goal and record ground truth."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Duration
+from rclpy.action import ActionClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from contact_aware_msgs.action import ExecuteTrajectory
+from contact_aware_msgs.msg import ContactArray, ControllerStatus
+from franka_sim_bridge import ros_interface as ri
+
+RELIABLE = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def trajectory_msg(names, times, points):
+    jt = JointTrajectory(joint_names=list(names))
+    for t, p in zip(times, points):
+        sec = int(t)
+        jt.points.append(JointTrajectoryPoint(positions=[float(v) for v in p],
+                                              time_from_start=Duration(sec=sec, nanosec=int((t - sec) * 1e9))))
+    return jt
+
+
+def execute(probe, traj_msg, *, force_limit=0.0, goal_tolerance=0.0, timeout=300.0, feedback=None,
+            cancel_after=None):
+    client = ActionClient(probe.node, ExecuteTrajectory, ri.EXECUTE_TRAJECTORY)
+    assert client.wait_for_server(timeout_sec=60), "controller action server not available"
+    goal = ExecuteTrajectory.Goal(trajectory=traj_msg, force_limit=float(force_limit),
+                                  goal_tolerance=float(goal_tolerance))
+    fut = client.send_goal_async(goal, feedback_callback=(lambda f: feedback.append(f.feedback)) if feedback is not None else None)
+    assert probe.wait_for(fut.done, 30), "goal not answered"
+    handle = fut.result()
+    assert handle.accepted
+    if cancel_after is not None:
+        time.sleep(cancel_after)
+        handle.cancel_goal_async()
+    rf = handle.get_result_async()
+    assert probe.wait_for(rf.done, timeout), "no result in time"
+    client.destroy()
+    return rf.result().result
+
+
+def record_ground_truth(probe):
+    contacts = probe.record(ContactArray, ri.SIM_CONTACTS, RELIABLE)
+    status = probe.record(ControllerStatus, ri.CONTROLLER_STATUS, RELIABLE)
+    return contacts, status
+
+
+def peak_force(contact_msgs, objects=None) -> float:
+    peak = 0.0
+    for m in list(contact_msgs):
+        for c in m.contacts:
+            if objects is None or any(c.object.startswith(o) for o in objects):
+                peak = max(peak, c.force)
+    return peak
+
+
+def wait_ready(probe, procs, timeout=60):
+    from sensor_msgs.msg import JointState
+
+    js = probe.record(JointState, ri.JOINT_STATES)
+    ok = probe.wait_for(lambda: len(js) > 0, timeout)
+    assert ok, "\n".join(p.output[-2000:] for p in procs)
+    return js
