@@ -39,6 +39,7 @@ class ContactTerm:
     Ju: np.ndarray          # (n,) = n_i^T J(q, p_i)
     force: float            # measured normal force f_i (N)
     compliance: float = 0.0  # c_i = 1/Kc_i (m/N), 0 = rigid
+    f_max: float | None = None  # this contact's bound (N); None = the QP's f_max
 
 
 @dataclass
@@ -131,7 +132,7 @@ def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_rel
         P.C[row, :] = 0.0
         P.C[row, 2 * n + i] = 1.0
         P.C[row, 2 * n + m + i] = -1.0
-        P.u[row] = f_max - c.force
+        P.u[row] = (f_max if c.f_max is None else min(f_max, c.f_max)) - c.force
         P.l[row] = -c.force if c.force >= f_release else -1e20
         srow = n + m + i
         P.C[srow, :] = 0.0

@@ -29,11 +29,18 @@ class ContactInput:
     object: str = ""
 
 
+MIN_COMPLIANCE = 1e-5  # m/N: "rigid" is 100 kN/m, which keeps several rigid contacts well posed
+
+
 def compliance_of(stiffness: float) -> float:
-    """c = 1/Kc; unknown (nan), rigid (inf) or non-positive -> 0 (rigid, the safe start)."""
+    """c = 1/Kc; unknown (nan), rigid (inf) or non-positive -> rigid (the safe start).
+
+    Rigid is the small compliance ``MIN_COMPLIANCE`` rather than 0: with several rigid contacts
+    whose reduced Jacobians are nearly parallel the split of the force among them would
+    otherwise be undetermined by the model (statically indeterminate) and arbitrary in the QP."""
     if not math.isfinite(stiffness) or stiffness <= 0:
-        return 0.0
-    return 1.0 / stiffness
+        return MIN_COMPLIANCE
+    return max(1.0 / stiffness, MIN_COMPLIANCE)
 
 
 @dataclass
@@ -48,7 +55,8 @@ class TickOutput:
 
 class ControllerCore:
     def __init__(self, robot: RobotConfig, *, law="qp", rate=1000.0, velocity_scale=1.0,
-                 f_max=10.0, force_margin=0.05, eps=1e-4, model: RobotModel | None = None, **law_kw):
+                 f_max=10.0, force_margin=0.05, eps=1e-4, bias_rate=0.01,
+                 model: RobotModel | None = None, **law_kw):
         self.robot = robot
         self.model = model or RobotModel(robot)
         self.dq_max_tick = robot.dq_max * velocity_scale / rate
@@ -61,6 +69,11 @@ class ControllerCore:
         # the QP bounds the predicted force at (1 - margin) f_max: a reserve for the transport
         # delay of the contact measurement and the error of the linear contact model
         self.force_margin = float(force_margin)
+        # persistent prediction error per contact (measured - predicted force), learned with an
+        # exponential average and subtracted from that contact's bound when positive
+        self.bias_rate = float(bias_rate)
+        self._bias: dict[tuple[str, str], float] = {}
+        self._pred: dict[tuple[str, str], float] = {}
         self.q_cmd: np.ndarray | None = None
         self.q_hold: np.ndarray | None = None
         self.trajectory: JointTrajectory | None = None
@@ -89,7 +102,7 @@ class ControllerCore:
             Ju = self.model.reduced_jacobian(c.link, c.position, c.normal)
             comp = compliance_of(c.stiffness)
             f = float(c.force)
-            if q_contacts is not None and comp > 0:
+            if q_contacts is not None and comp > MIN_COMPLIANCE:
                 f = max(0.0, f - float(Ju @ (q - q_contacts)) / comp)
             terms.append(ContactTerm(Ju, f, comp))
         return terms
@@ -115,7 +128,18 @@ class ControllerCore:
         except ValueError as e:
             res = QPResult(self.q_cmd.copy(), self.q_cmd.copy(), np.zeros(0), 1, str(e), 0.0)
             return TickOutput(self.q_cmd.copy(), q_ref, res, True, str(e), forces)
-        res = self.law.command(q, self.q_cmd, q_ref, terms, self.f_max * (1.0 - self.force_margin))
+        f_bound = self.f_max * (1.0 - self.force_margin)
+        keys = [(c.link, c.object) for c in contacts]
+        bias = {}
+        for key, term in zip(keys, terms):
+            b = self._bias.get(key, 0.0)
+            if key in self._pred:
+                b += self.bias_rate * ((term.force - self._pred[key]) - b)
+            bias[key] = b
+            term.f_max = f_bound - max(0.0, b)
+        self._bias = bias  # contacts that ended are forgotten
+        res = self.law.command(q, self.q_cmd, q_ref, terms, f_bound)
+        self._pred = ({k: float(f) for k, f in zip(keys, res.f_pred)} if len(res.f_pred) == len(keys) else {})
         q_next = res.q_cmd
         # last line of defence: limits and step bound, whatever the law returned
         if not np.all(np.isfinite(q_next)):

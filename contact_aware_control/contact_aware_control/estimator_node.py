@@ -40,7 +40,7 @@ class EstimatorNode(Node):
         p("force_source", "measured")
         p("interval", 10)
         p("forgetting", 0.98)
-        p("displacement_noise", 3e-5)
+        p("displacement_noise", 1e-4)
         p("force_noise", 0.05)
         p("match_radius", 0.05)
         gp = lambda n: self.get_parameter(n).value  # noqa: E731

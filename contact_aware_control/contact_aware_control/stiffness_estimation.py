@@ -125,7 +125,9 @@ class StiffnessEstimator:
                 q0, f0 = t.hist_q.pop(0), t.hist_f.pop(0)
                 y = float(Ju_of(i) @ (q - q0))
                 phi = -(float(force) - f0)
-                if abs(y) > self.y_noise and abs(phi) > self.f_noise:
+                # excitation gate, and sign consistency: y = c phi with c >= 0 needs y phi > 0
+                # (a force change against the motion is chatter or coupling, not stiffness)
+                if abs(y) > self.y_noise and abs(phi) > self.f_noise and y * phi > 0:
                     t.est.update(y, phi)
             t.age += 1
             new_tracks.append(t)

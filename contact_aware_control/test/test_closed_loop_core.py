@@ -1,0 +1,91 @@
+"""Closed-loop behaviour of the controller core on the real MuJoCo physics (no ROS)."""
+import numpy as np
+import pytest
+
+from closed_loop import make_sim, run
+
+
+def sweep(q1, sim):
+    a = sim.robot.home.copy()
+    b = a.copy()
+    b[0] = q1
+    return a, b
+
+
+def test_soft_contact_force_bounded_where_plain_tracking_exceeds():
+    f_max = 8.0
+    sim = make_sim("band_push")
+    a, b = sweep(1.0, sim)
+    qp = run(sim, [0.0, 2.0], [a, b], f_max=f_max)
+    assert qp.peak("band") > 0.8 * f_max  # the band was really pressed to the limit
+    assert qp.peak("band") < 1.1 * f_max
+    sim = make_sim("band_push")
+    plain = run(sim, [0.0, 2.0], [a, b], law="plain", f_max=f_max)
+    assert plain.peak("band") > 3 * f_max
+
+
+def test_free_space_tracking_error_small_at_steady_state():
+    sim = make_sim("stowing")
+    a = sim.robot.home.copy()
+    b = a + np.array([0.3, 0.2, -0.2, 0.3, 0.2, -0.2, 0.3])
+    r = run(sim, [0.0, 1.5], [a, b], extra_ticks=1500)
+    assert r.peak() == 0.0
+    assert np.abs(r.q[-1] - b).max() < 1e-3
+
+
+def test_rigid_contact_bounded_settles_and_moves_on():
+    f_max = 15.0
+    sim0 = make_sim("stowing")
+    home = sim0.robot.home
+    through = home.copy()
+    through[1], through[3] = 0.3, -2.0           # the wrist through the front edge of the bay ceiling
+    start = home + 0.465 * (through - home)      # a few mm before the edge
+    goal = home + 0.56 * (through - home)        # well behind it
+    away = home + 0.40 * (through - home)        # clear of it again
+    sim = make_sim("stowing", q_init=start)
+    r = run(sim, [0.0, 6.0, 8.0, 14.0], [start, goal, goal, away], f_max=f_max, extra_ticks=1500)
+    cab = r.peak("cabinet/")
+    assert cab > 0.8 * f_max and cab < 1.1 * f_max
+    # settles at the wall without oscillation while the reference stays behind it (6..8 s)
+    hold = [max((f for (l, o), f in d.items() if o.startswith("cabinet/")), default=0.0) for d in r.forces[6500:8000]]
+    assert min(hold) > 0.8 * f_max and np.std(hold) < 0.03 * f_max
+    # and moves on when the reference leaves the wall
+    assert r.forces[-1] == {}
+    assert np.abs(r.q[-1] - away).max() < 1e-3
+    sim = make_sim("stowing", q_init=start)
+    plain = run(sim, [0.0, 6.0, 8.0, 14.0], [start, goal, goal, away], law="plain", f_max=f_max, extra_ticks=0)
+    assert plain.peak("cabinet/") > 3 * f_max
+
+
+def test_band_and_cabinet_contacts_both_bounded():
+    f_max = 15.0
+    sim = make_sim("two_contacts")
+    a, b = sweep(1.0, sim)
+    r = run(sim, [0.0, 20.0], [a, b], f_max=f_max)  # slow sweep: no impact on the wall
+    assert r.peak("band") > 0.3 * f_max and r.peak("cabinet/wall") > 0.8 * f_max
+    both = [d for d in r.forces if any(o == "band" for _, o in d) and any(o == "cabinet/wall" for _, o in d)]
+    assert len(both) > 1000  # simultaneous for over a second
+    assert r.peak("band") < 1.1 * f_max and r.peak("cabinet/") < 1.1 * f_max
+    sim = make_sim("two_contacts")
+    plain = run(sim, [0.0, 20.0], [a, b], law="plain", f_max=f_max, extra_ticks=0)
+    assert plain.peak("cabinet/wall") > 2 * f_max
+
+
+def test_stiffness_estimates_band_softer_than_cabinet():
+    sim = make_sim("band_push")
+    a, b = sweep(1.0, sim)
+    soft = run(sim, [0.0, 2.0], [a, b], f_max=8.0)
+    home = sim.robot.home
+    through = home.copy()
+    through[1], through[3] = 0.3, -2.0
+    start, goal = home + 0.465 * (through - home), home + 0.56 * (through - home)
+    sim = make_sim("stowing", q_init=start)
+    rigid = run(sim, [0.0, 6.0], [start, goal], f_max=15.0)
+
+    def settled_estimate(r, prefix):
+        vals = [k for d in r.estimates[-500:] for (l, o), k in d.items() if o.startswith(prefix)]
+        return np.median(vals)
+
+    k_band, k_cab = settled_estimate(soft, "band"), settled_estimate(rigid, "cabinet/")
+    assert 50.0 < k_band < 5000.0
+    assert k_cab > 10 * k_band
