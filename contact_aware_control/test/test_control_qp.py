@@ -1,0 +1,90 @@
+"""The contact-aware QP on its own: what each piece guarantees."""
+import numpy as np
+import pytest
+
+from contact_aware_control.control_qp import ContactAwareQP, ContactTerm
+from franka_sim_bridge.config import load_robot
+
+ROBOT = load_robot("panda")
+STEP = ROBOT.dq_max * 1e-3  # per tick at 1 kHz
+
+
+def qp():
+    return ContactAwareQP(ROBOT.stiffness, ROBOT.q_min, ROBOT.q_max, STEP)
+
+
+def test_no_contact_returns_reference_clipped_by_step_bound():
+    q = ROBOT.home.copy()
+    q_ref = q + np.array([0.0005, 0.01, -0.01, 0.0, 0.001, -0.0001, 0.0])
+    r = qp().solve(q, q, q_ref, [], 10.0)
+    assert r.status == 0
+    np.testing.assert_allclose(r.q_cmd, q + np.clip(q_ref - q, -STEP, STEP), atol=1e-6)
+
+
+def test_command_stays_inside_joint_limits():
+    q = ROBOT.q_max - 0.0005
+    r = qp().solve(q, q, q + 0.1, [], 10.0)
+    assert np.all(r.q_cmd <= ROBOT.q_max + 1e-12)
+    np.testing.assert_allclose(r.q_cmd, ROBOT.q_max, atol=1e-6)
+
+
+def _ju():
+    return np.array([0.0, -0.55, 0.0, 0.3, 0.0, 0.08, 0.0])
+
+
+@pytest.mark.parametrize("compliance", [0.0, 1e-5, 1.0 / 300.0])
+def test_predicted_force_never_exceeds_limit_when_pushing(compliance):
+    """Repeated ticks of a reference deep into a contact: the predicted force stops at f_max."""
+    solver = qp()
+    q = ROBOT.home.copy()
+    q_cmd = q.copy()
+    f = 2.0
+    target = q - 0.3 * _ju() / np.linalg.norm(_ju())  # Ju (q_ref - q) < 0: into the contact
+    for _ in range(300):
+        r = solver.solve(q, q_cmd, target, [ContactTerm(_ju(), f, compliance)], 10.0)
+        assert r.status == 0
+        assert r.f_pred[0] <= 10.0 + 1e-6
+        assert np.all(np.abs(r.q_cmd - q_cmd) <= STEP + 1e-12)
+        q_cmd = r.q_cmd
+    assert r.f_pred[0] > 9.9  # it does push up to the limit
+    assert _ju() @ (q_cmd - q) < 0
+
+
+def test_force_above_limit_is_reduced_through_the_slack():
+    solver = qp()
+    q = ROBOT.home.copy()
+    # 40 N on a 10 N limit in static equilibrium: the impedance is loaded into the contact,
+    # Kq (q - q_cmd) = Ju^T f. One step cannot remove 30 N: the QP stays feasible (slack) and
+    # moves the command out of the contact by the full step.
+    q_cmd = q - ROBOT.stiffness ** -1 * _ju() * 40.0
+    r = solver.solve(q, q_cmd, q_cmd, [ContactTerm(_ju(), 40.0, 0.0)], 10.0)
+    assert r.status == 0 and r.slack > 0
+    assert _ju() @ (r.q_cmd - q_cmd) > 0
+    assert r.f_pred[0] < 40.0
+
+
+def test_leaving_a_contact_is_allowed():
+    solver = qp()
+    q = ROBOT.home.copy()
+    away = q + 0.2 * _ju() / np.linalg.norm(_ju())
+    r = solver.solve(q, q, away, [ContactTerm(_ju(), 0.2, 0.0)], 10.0)
+    assert r.status == 0 and _ju() @ (r.q_cmd - q) > 0.5 * np.linalg.norm(STEP) * 0.1
+
+
+@pytest.mark.parametrize("bad", ["q", "q_ref", "force", "Ju"])
+def test_non_finite_input_holds_the_last_command(bad):
+    solver = qp()
+    q = ROBOT.home.copy()
+    q_cmd = q + 0.001
+    args = {"q": q.copy(), "q_ref": q + 0.05}
+    c = ContactTerm(_ju(), 3.0, 0.0)
+    if bad in args:
+        args[bad][2] = np.nan
+    elif bad == "force":
+        c.force = np.nan
+    else:
+        c.Ju = c.Ju.copy()
+        c.Ju[0] = np.inf
+    r = solver.solve(args["q"], q_cmd, args["q_ref"], [c], 10.0)
+    assert r.status == 1
+    np.testing.assert_array_equal(r.q_cmd, q_cmd)

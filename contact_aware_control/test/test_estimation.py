@@ -1,0 +1,145 @@
+"""Stiffness RLS and the joint-torque force measurement."""
+import math
+
+import numpy as np
+
+from contact_aware_control.contact_measurement import measure_forces
+from contact_aware_control.stiffness_estimation import Compliance, StiffnessEstimator
+from contact_aware_control.robot_model import RobotModel
+from franka_sim_bridge.config import load_robot, load_scene
+from franka_sim_bridge.simulator import FrankaSim
+
+from closed_loop import SCENES
+
+ROBOT = load_robot("panda")
+JU = np.array([0.0, -0.5, 0.0, 0.3, 0.0, 0.1, 0.0])
+
+
+def feed(est, k_true, steps, speed=2e-4, noise=0.0, rng=None, obj="band"):
+    """A contact pressed along -Ju at constant speed: f = k * depth (+ noise)."""
+    rng = rng or np.random.default_rng(0)
+    q = ROBOT.home.copy()
+    direction = -JU / (JU @ JU)  # Ju direction = -1 m per unit
+    out = []
+    est.last_q = q
+    for k in range(steps):
+        depth = speed * k
+        qk = q + direction * depth
+        f = k_true * depth + (rng.normal(0, noise) if noise else 0.0)
+        out.append(est.update(qk, [("panda_link5", obj, np.zeros(3), f)], lambda i: JU))
+        est.last_q = qk
+    return out
+
+
+def test_rls_converges_to_true_stiffness_with_noise():
+    est = StiffnessEstimator()
+    out = feed(est, 300.0, 1000, noise=0.02)
+    k, var = out[-1][0]
+    assert abs(k - 300.0) < 0.05 * 300.0
+    assert math.isfinite(var) and var > 0
+
+
+def test_rls_starts_rigid_and_keeps_rigid_contact_rigid():
+    est = StiffnessEstimator()
+    first = feed(est, 300.0, 5)[0][0]
+    assert math.isinf(first[0])  # initial estimate: rigid
+    c = Compliance()
+    for _ in range(100):
+        c.update(0.0, -0.5)  # force changes, no motion along the normal
+    assert c.stiffness > 1e6
+
+
+def test_excitation_gate_blocks_updates_without_motion():
+    est = StiffnessEstimator()
+    feed(est, 300.0, 300)
+    c = est.tracks[0].est
+    n = c.updates
+    q = est.last_q
+    for _ in range(200):  # standing still where the push ended, force noise only
+        est.update(q, [("panda_link5", "band", np.zeros(3), 5.0 + 0.01 * np.random.randn())], lambda i: JU)
+    assert est.tracks[0].est is c and c.updates == n
+
+
+def test_reset_when_contact_disappears():
+    est = StiffnessEstimator()
+    feed(est, 300.0, 300)
+    assert math.isfinite(est.tracks[0].est.stiffness)
+    est.update(ROBOT.home, [], lambda i: JU)  # contact gone
+    assert est.tracks == []
+    out = est.update(ROBOT.home, [("panda_link5", "band", np.zeros(3), 1.0)], lambda i: JU)
+    assert math.isinf(out[0][0])
+
+
+def test_association_by_link_object_and_proximity():
+    est = StiffnessEstimator(match_radius=0.05)
+    feed(est, 300.0, 200, obj="")
+    t = est.tracks[0]
+    est.update(ROBOT.home, [("panda_link5", "", np.array([0.01, 0.0, 0.0]), 1.0)], lambda i: JU)
+    assert est.tracks[0] is t  # same contact, moved 1 cm
+    est.update(ROBOT.home, [("panda_link5", "", np.array([0.3, 0.0, 0.0]), 1.0)], lambda i: JU)
+    assert est.tracks[0] is not t  # too far: a new contact
+
+
+def test_joint_torque_measurement_recovers_sim_forces():
+    sc = load_scene(str(SCENES / "band_push.yaml"))
+    sim = FrankaSim(ROBOT, sc)
+    a = ROBOT.home.copy()
+    b = a.copy()
+    b[0] = 0.8
+    for k in range(2500):
+        sim.set_command(a + (b - a) * min(1.0, k / 1500))
+        sim.step()
+    contacts = sim.contacts()
+    assert len(contacts) >= 1
+    model = RobotModel(ROBOT)
+    model.update(sim.q)
+    Ju = np.array([model.reduced_jacobian(c.link, c.position, c.normal) for c in contacts])
+    f, res = measure_forces(Ju, sim.external_torques())
+    truth = np.array([c.force for c in contacts])
+    assert np.all(f >= 0)
+    # the dominant contact is measured within 10 %, the total within 10 %
+    i = int(np.argmax(truth))
+    assert abs(f[i] - truth[i]) < 0.1 * truth[i]
+    assert abs(f.sum() - truth.sum()) < 0.1 * truth.sum()
+
+
+def _band_push(q1_end, duration, est=None, model=None):
+    """Plain impedance push of the band (joint 1 sweep) in the simulator; returns the final
+    joint state, {link: (force, Ju)} and, with an estimator, (t, max force, estimate) per tick."""
+    sim = FrankaSim(ROBOT, load_scene(str(SCENES / "band_push.yaml")))
+    a = ROBOT.home.copy()
+    b = a.copy()
+    b[0] = q1_end
+    log = []
+    for k in range(int(duration * 1000) + 500):
+        sim.set_command(a + (b - a) * min(1.0, k / (duration * 1000)))
+        sim.step()
+        if est is not None:
+            gt = sim.contacts()
+            model.update(sim.q)
+            ks = est.update(sim.q, [(c.link, c.object, c.position, c.force) for c in gt],
+                            lambda i: model.reduced_jacobian(gt[i].link, gt[i].position, gt[i].normal))
+            log.append((sim.time, max((c.force for c in gt), default=0.0), ks[0][0] if ks else math.nan))
+    assert not sim.unstable
+    model = model or RobotModel(ROBOT)
+    model.update(sim.q)
+    return sim.q, {c.link: (c.force, model.reduced_jacobian(c.link, c.position, c.normal))
+                   for c in sim.contacts()}, log
+
+
+def test_band_estimate_matches_simulated_normal_stiffness_after_half_a_second():
+    speed = 0.25  # rad/s of joint 1
+    model = RobotModel(ROBOT)
+    est = StiffnessEstimator()
+    _, _, log = _band_push(0.75, 0.75 / speed, est, model)
+    t0 = next(t for t, f, _ in log if f > 1.0)            # sustained contact begins
+    k_est = next(k for t, _, k in log if t >= t0 + 0.5)
+    # the simulator's effective normal stiffness at that depth, from two settled pushes
+    q1 = speed * (t0 + 0.5)
+    qa, ca, _ = _band_push(q1, q1 / speed)
+    qb, cb, _ = _band_push(q1 + 0.02, (q1 + 0.02) / speed)
+    link = max(ca, key=lambda l: ca[l][0])
+    (fa, ja), (fb, _) = ca[link], cb[link]
+    k_sim = -(fb - fa) / float(ja @ (qb - qa))
+    assert k_sim > 0
+    assert abs(k_est - k_sim) < 0.2 * k_sim, (k_est, k_sim)

@@ -1,0 +1,31 @@
+"""Trajectory validation: every defect is an error with a message."""
+import numpy as np
+import pytest
+
+from contact_aware_control.trajectory import TrajectoryError, validate_trajectory
+from franka_sim_bridge.config import load_robot
+
+R = load_robot("panda")
+HOME = list(R.home)
+
+
+def test_valid_trajectory_is_reordered_and_interpolated():
+    names = list(reversed(R.joint_names))
+    pts = [list(reversed(HOME)), list(reversed(list(R.home + 0.1)))]
+    tr = validate_trajectory(names, [0.0, 2.0], pts, R, q_now=R.home)
+    np.testing.assert_allclose(tr(1.0), R.home + 0.05)
+    np.testing.assert_allclose(tr(5.0), R.home + 0.1)
+
+
+@pytest.mark.parametrize("names, times, points, msg", [
+    (R.joint_names[:6], [0.0], [HOME[:6]], "joint names"),
+    (R.joint_names[:6] + ["elbow"], [0.0], [HOME], "unknown joint"),
+    (R.joint_names, [0.0, 1.0], [HOME, HOME[:6]], "has 6 positions"),
+    (R.joint_names, [0.0, 1.0], [HOME, [float("nan")] * 7], "NaN"),
+    (R.joint_names, [0.0, 1.0, 1.0], [HOME, HOME, HOME], "strictly increasing"),
+    (R.joint_names, [0.0, 1.0], [HOME, HOME[:3] + [0.5] + HOME[4:]], "outside"),
+    (R.joint_names, [], [], "no points"),
+])
+def test_bad_trajectories_rejected(names, times, points, msg):
+    with pytest.raises(TrajectoryError, match=msg):
+        validate_trajectory(names, times, points, R, q_now=R.home)
