@@ -112,6 +112,8 @@ class SimBridgeNode(Node):
         self.late_steps = 0
         self.lockstep_timeouts = 0
         self.step_periods: list[float] = []
+        self.cmd_latency: list[float] = []  # wall time from a joint state to the next command
+        self._last_pub = None
         self._wall_start = None
         self.finished = threading.Event()
 
@@ -143,6 +145,9 @@ class SimBridgeNode(Node):
         with self._cmd_lock:
             self._pending_cmd = data
             self._got_command = True
+            if self._last_pub is not None and len(self.cmd_latency) < 1_000_000:
+                self.cmd_latency.append(time.perf_counter() - self._last_pub)
+                self._last_pub = None  # one latency sample per published state
         self._cmd_event.set()
 
     def _apply_pending(self):
@@ -206,6 +211,8 @@ class SimBridgeNode(Node):
             ws.wrench.torque.x, ws.wrench.torque.y, ws.wrench.torque.z = (float(v) for v in w[3:])
             self.pub_wrench.publish(ws)
         self.pub_js.publish(js)
+        with self._cmd_lock:
+            self._last_pub = time.perf_counter()
         if k % self.viewer_every == 0:
             self.pub_js_viewer.publish(js)
 
@@ -288,6 +295,12 @@ class SimBridgeNode(Node):
             "rejected_commands": self.sim.rejected_commands,
             "unstable_steps": self.sim.unstable_steps,
         }
+        if self.cmd_latency:
+            lat = np.asarray(self.cmd_latency)
+            s.update(command_latency_p50=float(np.percentile(lat, 50)),
+                     command_latency_p99=float(np.percentile(lat, 99)),
+                     commands_within_1ms=float(np.mean(lat < 1e-3)),
+                     states_answered=len(lat) / max(self.steps + 1, 1))
         if self.mode == "realtime" and self.step_periods:
             s.update(period_p50=float(np.percentile(per, 50)), period_p99=float(np.percentile(per, 99)),
                      period_max=float(per.max()),
@@ -304,6 +317,10 @@ def format_summary(s: dict) -> str:
                      f"max {1e3 * s['period_max']:.3f} ms")
     else:
         parts.append(f"lockstep timeouts {s['lockstep_timeouts']}")
+    if "command_latency_p50" in s:
+        parts.append(f"state->command latency p50 {1e3 * s['command_latency_p50']:.3f} ms "
+                     f"p99 {1e3 * s['command_latency_p99']:.3f} ms, answered within 1 ms "
+                     f"{100 * s['commands_within_1ms'] * s['states_answered']:.2f} % of states")
     parts.append(f"commands accepted {s['accepted_commands']} rejected {s['rejected_commands']}, "
                  f"physics instabilities {s['unstable_steps']}")
     return "; ".join(parts)

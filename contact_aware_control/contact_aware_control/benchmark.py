@@ -1,0 +1,80 @@
+"""Controller benchmarks (prints figures; not a test).
+
+1. Per-tick compute time of the controller core (contacts -> Jacobians -> QP -> command) with
+   0, 1, 2 and 4 contacts, p50/p99/max, and the QP solve time alone;
+2. realtime mode against the simulator with the estimator running: the simulator's
+   state -> command latency and the share of 1 kHz states answered within 1 ms, late steps,
+   and the controller's own late ticks.
+
+    python -m contact_aware_control.benchmark [--ticks 5000] [--seconds 10]
+"""
+from __future__ import annotations
+
+import argparse
+import re
+import time
+
+import numpy as np
+
+from franka_sim_bridge.ros_interface import ensure_local_discovery
+
+ensure_local_discovery()
+
+
+def core_ticks(n_contacts, ticks):
+    from franka_sim_bridge.config import load_robot
+
+    from .controller import ContactInput, ControllerCore
+    from .trajectory import JointTrajectory
+
+    robot = load_robot("panda")
+    ctl = ControllerCore(robot, law="qp", f_max=10.0)
+    ctl.start(JointTrajectory([0.0, 100.0], [robot.home, robot.home + 0.3]), 0.0)
+    rng = np.random.default_rng(0)
+    links = ["panda_link4", "panda_link5", "panda_link6", "panda_hand"]
+    contacts = []
+    for i in range(n_contacts):
+        n = rng.normal(size=3)
+        contacts.append(ContactInput(links[i], np.array([0.3, 0.0, 0.5]) + 0.05 * rng.normal(size=3),
+                                     n / np.linalg.norm(n), 3.0 + i, 400.0 if i % 2 else float("inf"), "x"))
+    q = robot.home.copy()
+    total, qp = [], []
+    for k in range(ticks):
+        t0 = time.perf_counter()
+        out = ctl.tick(k * 1e-3, q, contacts)
+        total.append(time.perf_counter() - t0)
+        qp.append(out.result.solve_time)
+        q = 0.9 * q + 0.1 * out.q_cmd
+    total, qp = np.array(total[100:]), np.array(qp[100:])
+    return total, qp
+
+
+def realtime_run(seconds):
+    from contact_aware_bringup.control_stack import start_stack, stop_stack
+
+    procs = start_stack("stowing", mode="realtime", law="qp", force_limit=10.0,
+                        sim_params={"duration": seconds})
+    sim = procs[-1]
+    sim.wait(60 + 3 * seconds)
+    stop_stack(procs)
+    return {p.name: p.output for p in procs}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--ticks", type=int, default=5000)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    a = ap.parse_args()
+    print("controller core tick (state in -> command out), microseconds:")
+    for m in (0, 1, 2, 4):
+        tot, qp = core_ticks(m, a.ticks)
+        print(f"  {m} contacts: tick p50 {1e6 * np.median(tot):6.1f} p99 {1e6 * np.percentile(tot, 99):6.1f} "
+              f"max {1e6 * tot.max():7.1f} | QP p50 {1e6 * np.median(qp):6.1f} p99 {1e6 * np.percentile(qp, 99):6.1f}")
+    out = realtime_run(a.seconds)
+    for name in ("sim", "controller"):
+        m = re.findall(r"(summary: .*|\d+ ticks, .*late.*)", out.get(name, ""))
+        print(f"realtime, {name}: " + (m[-1][:600] if m else out.get(name, "")[-400:]))
+
+
+if __name__ == "__main__":
+    main()
