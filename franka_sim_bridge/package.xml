@@ -14,6 +14,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>contact_aware_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>mujoco</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
