@@ -60,9 +60,12 @@ def peak_force(contact_msgs, objects=None) -> float:
 
 
 def wait_ready(probe, procs, timeout=60):
+    """Until the robot publishes and (if running) the controller has ticked on its states."""
     from sensor_msgs.msg import JointState
 
     js = probe.record(JointState, ri.JOINT_STATES)
-    ok = probe.wait_for(lambda: len(js) > 0, timeout)
+    status = probe.record(ControllerStatus, ri.CONTROLLER_STATUS)
+    has_controller = any(p.name == "controller" for p in procs)
+    ok = probe.wait_for(lambda: len(js) > 0 and (len(status) > 0 or not has_controller), timeout)
     assert ok, "\n".join(p.output[-2000:] for p in procs)
     return js

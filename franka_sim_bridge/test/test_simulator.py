@@ -8,7 +8,7 @@ from franka_sim_bridge.config import load_robot, load_scene
 from franka_sim_bridge.simulator import CommandError, FrankaSim, make_sim
 
 HERE = Path(__file__).parent
-BAND_PUSH = str(HERE / "scenes" / "band_push.yaml")
+BAND_PUSH = str(HERE / "scenes" / "band_front.yaml")
 
 
 def ramp(sim, a, b, steps, hold=0):

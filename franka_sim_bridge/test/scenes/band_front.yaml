@@ -1,7 +1,7 @@
-# Test scene: one vertical band in free space beside the robot; turning joint 1 sweeps the
-# wrist and hand into it. A box far behind the robot (the scene format needs a cabinet).
+# Test scene: one band in front of the robot at hand height; moving the shoulder and elbow
+# forward presses the hand into it. A box far behind the robot (the format needs a cabinet).
 scene:
-  name: band_push
+  name: band_front
   robot: panda
   cabinet:
     pose: [-0.8, 0.0, 0.0, 0.0, 0.0, 0.0]
@@ -10,11 +10,11 @@ scene:
       - {name: block, pos: [0.0, 0.0, 0.1], size: [0.2, 0.2, 0.2]}
   bands:
     - name: band
-      start: [1.05, 0.17, 0.15]
-      end:   [1.05, 0.17, 0.85]
+      start: [1.25, 0.3, 0.47]
+      end:   [1.25, -0.3, 0.47]
       stiffness: 200.0
-      rest_length: 0.65
-      max_length: 0.95
+      rest_length: 0.55
+      max_length: 0.80
       radius: 0.004
       mass: 0.1
       damping: 0.5
