@@ -12,19 +12,19 @@ scene:
     pose_error: [0.02, -0.015, 0.0, 0.0, 0.0, 0.03]
     # Boxes in the cabinet frame: centre and full size.
     boxes:
-      - {name: plinth,      pos: [0.20,  0.0,   0.115], size: [0.40, 0.64, 0.23]}
-      - {name: bay_floor,   pos: [0.20,  0.0,   0.24], size: [0.40, 0.64, 0.02]}
-      - {name: bay_ceiling, pos: [0.20,  0.0,   0.63], size: [0.40, 0.64, 0.02]}
-      - {name: upper_shelf, pos: [0.20,  0.0,   0.95], size: [0.40, 0.64, 0.02]}
-      - {name: left_wall,   pos: [0.20,  0.31,  0.48], size: [0.40, 0.02, 0.96]}
-      - {name: right_wall,  pos: [0.20, -0.31,  0.48], size: [0.40, 0.02, 0.96]}
-      - {name: back_wall,   pos: [0.41,  0.0,   0.48], size: [0.02, 0.64, 0.96]}
+      - {name: plinth,      pos: [0.20,  0.0,   0.24],  size: [0.40, 0.64, 0.48]}
+      - {name: bay_floor,   pos: [0.20,  0.0,   0.49],  size: [0.40, 0.64, 0.02]}
+      - {name: bay_ceiling, pos: [0.20,  0.0,   0.88],  size: [0.40, 0.64, 0.02]}
+      - {name: upper_shelf, pos: [0.20,  0.0,   1.20],  size: [0.40, 0.64, 0.02]}
+      - {name: left_wall,   pos: [0.20,  0.31,  0.61],  size: [0.40, 0.02, 1.22]}
+      - {name: right_wall,  pos: [0.20, -0.31,  0.61],  size: [0.40, 0.02, 1.22]}
+      - {name: back_wall,   pos: [0.41,  0.0,   0.61],  size: [0.02, 0.64, 1.22]}
   # Elastic bands, anchored on the inner faces of the side walls at the front of the bay, given
   # in the cabinet frame (they move with the cabinet, pose_error included).
   bands:
     - name: band_low
-      start: [0.01,  0.30, 0.34]
-      end:   [0.01, -0.30, 0.34]
+      start: [0.01,  0.30, 0.59]
+      end:   [0.01, -0.30, 0.59]
       stiffness: 150.0               # axial stiffness of the whole band (N/m): T = k (L - rest_length)
       rest_length: 0.55              # unstretched length (m); shorter than the anchor distance = pretension
       max_length: 0.75               # L_max: a longer band is an invalid (unsafe) state
@@ -33,8 +33,8 @@ scene:
       damping: 0.5                   # per-edge damping (N s/m)
       segments: 16                   # flex edges
     - name: band_high
-      start: [0.01,  0.30, 0.50]
-      end:   [0.01, -0.30, 0.50]
+      start: [0.01,  0.30, 0.75]
+      end:   [0.01, -0.30, 0.75]
       stiffness: 250.0
       rest_length: 0.56
       max_length: 0.75
@@ -46,5 +46,5 @@ scene:
     frame: panda_hand_tcp
     # Inside the bay, behind the bands: position (world) and orientation quaternion [x, y, z, w]
     # (the gripper points into the cabinet).
-    position: [0.72, 0.0, 0.42]
+    position: [0.72, 0.0, 0.66]
     orientation: [0.7071068, 0.0, 0.7071068, 0.0]

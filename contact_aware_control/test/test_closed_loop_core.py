@@ -35,14 +35,14 @@ def test_free_space_tracking_error_small_at_steady_state():
 
 def test_rigid_contact_bounded_settles_and_moves_on():
     f_max = 15.0
-    sim0 = make_sim("stowing")
+    sim0 = make_sim("cabinet_low")
     home = sim0.robot.home
     through = home.copy()
     through[1], through[3] = 0.3, -2.0           # the wrist through the front edge of the bay ceiling
     start = home + 0.465 * (through - home)      # a few mm before the edge
     goal = home + 0.56 * (through - home)        # well behind it
     away = home + 0.40 * (through - home)        # clear of it again
-    sim = make_sim("stowing", q_init=start)
+    sim = make_sim("cabinet_low", q_init=start)
     r = run(sim, [0.0, 6.0, 8.0, 14.0], [start, goal, goal, away], f_max=f_max, extra_ticks=1500)
     cab = r.peak("cabinet/")
     assert cab > 0.8 * f_max and cab < 1.1 * f_max
@@ -52,7 +52,7 @@ def test_rigid_contact_bounded_settles_and_moves_on():
     # and moves on when the reference leaves the wall
     assert r.forces[-1] == {}
     assert np.abs(r.q[-1] - away).max() < 1e-3
-    sim = make_sim("stowing", q_init=start)
+    sim = make_sim("cabinet_low", q_init=start)
     plain = run(sim, [0.0, 6.0, 8.0, 14.0], [start, goal, goal, away], law="plain", f_max=f_max, extra_ticks=0)
     assert plain.peak("cabinet/") > 3 * f_max
 
@@ -79,7 +79,7 @@ def test_stiffness_estimates_band_softer_than_cabinet():
     through = home.copy()
     through[1], through[3] = 0.3, -2.0
     start, goal = home + 0.465 * (through - home), home + 0.56 * (through - home)
-    sim = make_sim("stowing", q_init=start)
+    sim = make_sim("cabinet_low", q_init=start)
     rigid = run(sim, [0.0, 6.0], [start, goal], f_max=15.0)
 
     def settled_estimate(r, prefix):

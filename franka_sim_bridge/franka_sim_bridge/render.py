@@ -12,7 +12,7 @@ import numpy as np
 
 
 def render_frame(sim, width=640, height=480, azimuth=35.0, elevation=-25.0, distance=1.9,
-                 lookat=(0.45, 0.0, 0.4)) -> np.ndarray:
+                 lookat=(0.45, 0.0, 0.55)) -> np.ndarray:
     os.environ.setdefault("MUJOCO_GL", "egl")
     renderer = mujoco.Renderer(sim.model, height, width)
     try:

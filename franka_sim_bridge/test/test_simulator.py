@@ -9,6 +9,7 @@ from franka_sim_bridge.simulator import CommandError, FrankaSim, make_sim
 
 HERE = Path(__file__).parent
 BAND_PUSH = str(HERE / "scenes" / "band_front.yaml")
+CABINET_LOW = str(HERE.parents[1] / "test" / "scenes" / "cabinet_low.yaml")
 
 
 def ramp(sim, a, b, steps, hold=0):
@@ -84,7 +85,7 @@ def test_band_push_force_matches_stretched_band_and_external_torques():
 
 
 def test_rigid_contact_with_cabinet_stops_link_and_force_rises():
-    sim = make_sim()
+    sim = make_sim(scene_name=CABINET_LOW)
     a = sim.robot.home.copy()
     b = a.copy()
     b[1], b[3] = 0.3, -2.0  # drives the wrist into the front edge of the bay ceiling

@@ -1,0 +1,137 @@
+"""Simplified elastic-band model (DESIGN.md section 1), ROS-free.
+
+A band ``(b0, b1, d_b, L)`` in interaction mode ``sigma`` (1: the robot is above the band, which
+wraps under it; 2: below, the band wraps over it). Only the part of the robot that has crossed
+the band's rest plane (the vertical plane through b0 and b1) and lies within the band's span can
+deform it. ``L`` is the length of the shortest path from b0 to b1 that does not penetrate the
+robot surface on the mode's side.
+
+The robot surface is the set of collision-mesh vertices (``PlanningScene``), offset by the band
+radius. In the band plane (coordinate ``s`` along b0->b1, ``h`` up), the taut band is the lower
+(mode 1) or upper (mode 2) boundary of the convex hull of the anchors and the crossing points,
+so the graph of the robot surface is built on the hull's vertices (scipy ``ConvexHull``): an
+edge joins two nodes when no surface point lies on the wrong side of the segment between them,
+its weight is the 3-D distance, and scipy's Dijkstra (``csgraph.shortest_path``) finds the band.
+The path's interior vertices are the contacts: the link they belong to, the point, the normal
+(force on the robot: the sum of the unit vectors to the two neighbours, pointing away from the
+robot) and ``dL/dq`` from the point Jacobians, ``dL/dq = sum_k u_k^T (J_{k+1} - J_k)``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse.csgraph import shortest_path
+from scipy.spatial import ConvexHull, QhullError
+
+NO_CONTACT, ABOVE, BELOW = 0, 1, 2
+
+
+@dataclass
+class BandState:
+    length: float
+    rest_length: float           # |b1 - b0|
+    max_length: float
+    path: np.ndarray             # (K, 3) b0, contact points..., b1
+    contact_links: list = field(default_factory=list)
+    contact_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    contact_normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    contact_index: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # surface point ids
+    deformation: np.ndarray = field(default_factory=lambda: np.zeros(3))         # d_b, unit (0 if none)
+
+    @property
+    def stretch(self) -> float:
+        """L / L_max (<= 1 is a valid band state)."""
+        return self.length / self.max_length
+
+    @property
+    def deformation_length(self) -> float:
+        return self.length - self.rest_length
+
+
+class BandModel:
+    def __init__(self, b0, b1, max_length, radius=0.004, up=(0.0, 0.0, 1.0)):
+        self.b0, self.b1 = np.asarray(b0, float), np.asarray(b1, float)
+        self.max_length, self.radius = float(max_length), float(radius)
+        axis = self.b1 - self.b0
+        self.L0 = float(np.linalg.norm(axis))
+        self.e_s = axis / self.L0
+        up = np.asarray(up, float)
+        h = up - (up @ self.e_s) * self.e_s
+        self.e_h = h / np.linalg.norm(h)
+        self.e_n = np.cross(self.e_s, self.e_h)  # normal of the rest plane
+
+    def crossing_side(self, points) -> np.ndarray:
+        """Signed distance of points from the rest plane (sign: side of e_n)."""
+        return (points - self.b0) @ self.e_n
+
+    def evaluate(self, points, point_link, link_names, mode, *, robot_side=-1.0) -> BandState:
+        """``points``: robot surface (N x 3); ``robot_side``: sign of the robot base's side of
+        the rest plane (points on the other side have crossed it)."""
+        state = BandState(self.L0, self.L0, self.max_length, np.vstack([self.b0, self.b1]))
+        if mode not in (ABOVE, BELOW):
+            return state
+        rel = points - self.b0
+        s = rel @ self.e_s
+        h = rel @ self.e_h
+        crossed = (rel @ self.e_n) * robot_side < 0
+        sign = 1.0 if mode == ABOVE else -1.0           # robot above: band below the points
+        inside = crossed & (s > 0) & (s < self.L0)
+        hs = sign * h - self.radius                     # height above the band line, offset
+        cand = np.nonzero(inside & (hs < 0))[0]          # points the straight band would cut
+        if cand.size == 0:
+            return state
+        # 2-D hull of anchors + candidates (in the band plane, the "down" side is -sign*h)
+        P2 = np.column_stack([np.r_[0.0, self.L0, s[cand]], np.r_[0.0, 0.0, hs[cand]]])
+        try:
+            hull = ConvexHull(P2)
+            nodes = np.unique(hull.vertices)
+        except QhullError:
+            nodes = np.arange(len(P2))
+        nodes = nodes[(nodes < 2) | (P2[nodes, 1] < 0)]
+        nodes = np.r_[0, 1, nodes[nodes >= 2]] if 0 in nodes and 1 in nodes else np.unique(np.r_[0, 1, nodes])
+        pts2 = P2[nodes]
+        # 3-D positions of the nodes: anchors, and the surface points offset by the band radius
+        X = np.vstack([self.b0, self.b1,
+                       points[cand[nodes[2:] - 2]] - sign * self.radius * self.e_h])
+        n = len(nodes)
+        # edge i-j valid if no candidate lies below the segment (the band would cut the robot)
+        W = np.zeros((n, n))
+        all2 = P2[2:]
+        for i in range(n):
+            for j in range(n):
+                if pts2[j, 0] <= pts2[i, 0]:
+                    continue
+                a, b = pts2[i], pts2[j]
+                m = (all2[:, 0] > a[0] + 1e-12) & (all2[:, 0] < b[0] - 1e-12)
+                if np.any(m):
+                    t = (all2[m, 0] - a[0]) / (b[0] - a[0])
+                    line = a[1] + t * (b[1] - a[1])
+                    if np.any(all2[m, 1] < line - 1e-9):
+                        continue
+                W[i, j] = np.linalg.norm(X[j] - X[i]) + 1e-12
+        dist, pred = shortest_path(W, method="D", directed=True, indices=0, return_predecessors=True)
+        if not np.isfinite(dist[1]):
+            return state
+        chain = [1]
+        while chain[-1] != 0:
+            chain.append(pred[chain[-1]])
+        chain = chain[::-1]
+        path = X[chain]
+        state.path = path
+        state.length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+        inner = chain[1:-1]
+        idx = cand[nodes[np.array(inner, int)] - 2] if inner else np.zeros(0, int)
+        state.contact_index = idx
+        state.contact_points = points[idx] if len(idx) else np.zeros((0, 3))
+        state.contact_links = [link_names[point_link[i]] for i in idx]
+        normals = []
+        for k in range(1, len(path) - 1):
+            u = path[k - 1] - path[k]
+            v = path[k + 1] - path[k]
+            nrm = u / np.linalg.norm(u) + v / np.linalg.norm(v)  # band pulls the robot this way
+            normals.append(nrm / max(np.linalg.norm(nrm), 1e-12))
+        state.contact_normals = np.array(normals).reshape(-1, 3)
+        d = -state.contact_normals.sum(axis=0)
+        state.deformation = d / np.linalg.norm(d) if np.linalg.norm(d) > 0 else d
+        return state

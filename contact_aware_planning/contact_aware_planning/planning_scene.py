@@ -1,0 +1,71 @@
+"""The planner's own model of the world: the robot and the *nominal* cabinet (no pose error),
+compiled by the same scene builder as the simulator, without the bands (they are modelled by
+``band_model``). MuJoCo gives the robot's surface points (the collision meshes' vertices) and
+the robot-cabinet collision check (MuJoCo's narrow phase on the planner's model, not a
+hand-written test). ROS-free.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import mujoco
+import numpy as np
+
+from franka_sim_bridge.config import RobotConfig, SceneConfig
+from franka_sim_bridge.scene_builder import build_scene
+
+
+class PlanningScene:
+    def __init__(self, robot: RobotConfig, scene: SceneConfig, *, collision_margin=0.005):
+        self.robot, self.scene = robot, scene
+        no_bands = replace(scene, bands=[])
+        self.sm = build_scene(robot, no_bands, apply_pose_error=False)
+        self.model, self.data = self.sm.model, mujoco.MjData(self.sm.model)
+        m = self.model
+        self.margin = collision_margin
+        m.geom_margin[list(self.sm.geom_object)] = collision_margin
+        # surface points: every collision-mesh vertex of the robot, in its geom frame
+        self.link_names = sorted(set(self.sm.geom_link.values()), key=robot.link_names.index
+                                 if all(l in robot.link_names for l in self.sm.geom_link.values()) else str)
+        geoms, local, link_idx = [], [], []
+        for g, link in self.sm.geom_link.items():
+            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+                mid = m.geom_dataid[g]
+                v0, nv = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
+                verts = m.mesh_vert[v0:v0 + nv]
+            elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+                s = m.geom_size[g]
+                verts = np.array([[x, y, z] for x in (-s[0], s[0]) for y in (-s[1], s[1]) for z in (-s[2], s[2])])
+            else:
+                continue
+            geoms.append(np.full(len(verts), g))
+            local.append(np.asarray(verts, float))
+            link_idx.append(np.full(len(verts), self.link_names.index(link)))
+        self._pt_geom = np.concatenate(geoms)
+        self._pt_local = np.concatenate(local)
+        self.point_link = np.concatenate(link_idx)
+        self._q = None
+
+    def set_q(self, q):
+        q = np.asarray(q, float)
+        if self._q is not None and np.array_equal(q, self._q):
+            return
+        self.data.qpos[self.sm.qpos_adr] = q
+        mujoco.mj_kinematics(self.model, self.data)
+        self._q = q.copy()
+
+    def surface_points(self, q) -> np.ndarray:
+        """World positions (N x 3) of the robot's surface points at q; ``point_link`` names them."""
+        self.set_q(q)
+        R = self.data.geom_xmat[self._pt_geom].reshape(-1, 3, 3)
+        return self.data.geom_xpos[self._pt_geom] + np.einsum("nij,nj->ni", R, self._pt_local)
+
+    def in_collision(self, q) -> bool:
+        """Robot against the nominal cabinet (closer than the collision margin counts)."""
+        self.set_q(q)
+        mujoco.mj_collision(self.model, self.data)
+        return self.data.ncon > 0
+
+    def ee_position(self, q) -> np.ndarray:
+        self.set_q(q)
+        return self.data.site_xpos[self.sm.ee_site].copy()
