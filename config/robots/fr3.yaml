@@ -20,4 +20,4 @@ robot:
     damping: [50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0]
   armature: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]
   home: [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398]
-  band_contact_links: [fr3_link3, fr3_link4, fr3_link5, fr3_link6, fr3_link7]
+  band_contact_links: [fr3_link3, fr3_link4, fr3_link5, fr3_link6, fr3_link7, fr3_hand]

@@ -23,21 +23,21 @@ scene:
   # in the cabinet frame (they move with the cabinet, pose_error included).
   bands:
     - name: band_low
-      start: [0.01,  0.30, 0.59]
-      end:   [0.01, -0.30, 0.59]
+      start: [0.01,  0.30, 0.55]
+      end:   [0.01, -0.30, 0.55]
       stiffness: 150.0               # axial stiffness of the whole band (N/m): T = k (L - rest_length)
       rest_length: 0.55              # unstretched length (m); shorter than the anchor distance = pretension
-      max_length: 0.75               # L_max: a longer band is an invalid (unsafe) state
+      max_length: 0.85               # L_max: a longer band is an invalid (unsafe) state
       radius: 0.004
       mass: 0.1                      # kg, whole band
       damping: 0.5                   # per-edge damping (N s/m)
       segments: 16                   # flex edges
     - name: band_high
-      start: [0.01,  0.30, 0.75]
-      end:   [0.01, -0.30, 0.75]
+      start: [0.01,  0.30, 0.82]
+      end:   [0.01, -0.30, 0.82]
       stiffness: 250.0
       rest_length: 0.56
-      max_length: 0.75
+      max_length: 0.85
       radius: 0.004
       mass: 0.1
       damping: 0.5

@@ -11,7 +11,7 @@ radius. In the band plane (coordinate ``s`` along b0->b1, ``h`` up), the taut ba
 (mode 1) or upper (mode 2) boundary of the convex hull of the anchors and the crossing points,
 so the graph of the robot surface is built on the hull's vertices (scipy ``ConvexHull``): an
 edge joins two nodes when no surface point lies on the wrong side of the segment between them,
-its weight is the 3-D distance, and scipy's Dijkstra (``csgraph.shortest_path``) finds the band.
+its weight is the 3-D distance, and scipy's Dijkstra (``csgraph.dijkstra``) finds the band.
 The path's interior vertices are the contacts: the link they belong to, the point, the normal
 (force on the robot: the sum of the unit vectors to the two neighbours, pointing away from the
 robot) and ``dL/dq`` from the point Jacobians, ``dL/dq = sum_k u_k^T (J_{k+1} - J_k)``.
@@ -21,7 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse.csgraph import shortest_path
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import ConvexHull, QhullError
 
 NO_CONTACT, ABOVE, BELOW = 0, 1, 2
@@ -95,22 +96,19 @@ class BandModel:
         X = np.vstack([self.b0, self.b1,
                        points[cand[nodes[2:] - 2]] - sign * self.radius * self.e_h])
         n = len(nodes)
-        # edge i-j valid if no candidate lies below the segment (the band would cut the robot)
-        W = np.zeros((n, n))
-        all2 = P2[2:]
-        for i in range(n):
-            for j in range(n):
-                if pts2[j, 0] <= pts2[i, 0]:
-                    continue
-                a, b = pts2[i], pts2[j]
-                m = (all2[:, 0] > a[0] + 1e-12) & (all2[:, 0] < b[0] - 1e-12)
-                if np.any(m):
-                    t = (all2[m, 0] - a[0]) / (b[0] - a[0])
-                    line = a[1] + t * (b[1] - a[1])
-                    if np.any(all2[m, 1] < line - 1e-9):
-                        continue
-                W[i, j] = np.linalg.norm(X[j] - X[i]) + 1e-12
-        dist, pred = shortest_path(W, method="D", directed=True, indices=0, return_predecessors=True)
+        # Edge i-j (left to right in s) is valid when no node lies below the segment: the band
+        # would cut the robot there. Checking the hull's nodes is exact (a point below a chord
+        # of the lower hull implies a hull vertex below it). Weights: 3-D distances.
+        si_, hi_ = pts2[:, 0], pts2[:, 1]
+        ds = si_[None, :] - si_[:, None]                                   # (i, j)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (si_[None, None, :] - si_[:, None, None]) / ds[:, :, None]  # (i, j, k)
+            line = hi_[:, None, None] + t * (hi_[None, :, None] - hi_[:, None, None])
+        between = (t > 1e-12) & (t < 1 - 1e-12)
+        blocked = np.any(between & (hi_[None, None, :] < line - 1e-9), axis=2)
+        ok = (ds > 0) & ~blocked
+        W = np.where(ok, np.linalg.norm(X[None, :, :] - X[:, None, :], axis=2) + 1e-12, 0.0)
+        dist, pred = dijkstra(csr_matrix(W), directed=True, indices=0, return_predecessors=True)
         if not np.isfinite(dist[1]):
             return state
         chain = [1]

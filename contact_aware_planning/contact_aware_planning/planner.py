@@ -1,0 +1,226 @@
+"""Reach planner: goal configurations per mode (IK, goal optimisation), contact-aware BiTRRT,
+post-processing and timing. ROS-free; the action server only wraps :meth:`ReachPlanner.plan`.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from ompl import base as ob
+
+from contact_aware_control.robot_model import RobotModel
+from franka_sim_bridge.config import RobotConfig, SceneConfig
+
+from .bitrrt import BiTRRTParams, ContactAwareBiTRRT, state_distance
+from .goal_optimization import optimize_goal
+from .ik import IKSolver, pose_se3
+from .postprocess import shortcut, time_parameterize
+from .validity import MODES, StateEvaluator
+
+ANY = 255
+SUCCESS, INVALID_GOAL, NO_IK, NO_PATH, TIMEOUT, CANCELED = 0, 1, 2, 3, 4, 5
+
+
+@dataclass
+class PlanRequest:
+    position: np.ndarray | None = None        # end-effector target (base frame)
+    orientation: np.ndarray | None = None     # quaternion x, y, z, w
+    joint_goal: np.ndarray | None = None
+    mode: int = ANY
+    time_limit: float = 10.0
+    optimize_goal: bool = True
+    seed: int = 0
+
+
+@dataclass
+class PlanResult:
+    code: int
+    message: str
+    mode: int = 0
+    path: list = field(default_factory=list)
+    times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
+    velocities: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
+    max_band_stretch: float = 0.0
+    path_cost: float = 0.0
+    planning_time: float = 0.0
+    goal_cost_raw: float = math.nan        # band deformation of the raw IK goal
+    goal_cost: float = math.nan            # after goal optimisation
+    iterations: int = 0
+    tree_size: int = 0
+
+
+class ReachPlanner:
+    def __init__(self, robot: RobotConfig, scene: SceneConfig, params: BiTRRTParams | None = None,
+                 velocity_scale=0.5):
+        self.robot, self.scene = robot, scene
+        self.ev = StateEvaluator(robot, scene)
+        self.rm = RobotModel(robot)
+        self.ik = IKSolver(self.rm, max_iter=300)
+        self.params = params or BiTRRTParams()
+        self.velocity_scale = velocity_scale
+        space = ob.RealVectorStateSpace(robot.n)
+        b = ob.RealVectorBounds(robot.n)
+        for i in range(robot.n):
+            b.setLow(i, float(robot.q_min[i]))
+            b.setHigh(i, float(robot.q_max[i]))
+        space.setBounds(b)
+        self.space = space
+        self.si = ob.SpaceInformation(space)
+        self.si.setStateValidityChecker(lambda s: True)  # the planner checks states itself
+        self.si.setup()
+
+    # ------------------------------------------------------------------ goals
+    def validate(self, q_start, req: PlanRequest) -> str:
+        if not (np.all(np.isfinite(q_start)) and self.robot.within_limits(q_start, 1e-6)):
+            return "start state is not finite or outside the joint limits"
+        if req.joint_goal is not None and len(req.joint_goal):
+            g = np.asarray(req.joint_goal, float)
+            if g.shape != (self.robot.n,):
+                return f"joint_goal has {g.size} values, expected {self.robot.n}"
+            if not np.all(np.isfinite(g)):
+                return "joint_goal contains NaN or inf"
+            if not self.robot.within_limits(g):
+                return "joint_goal is outside the joint limits"
+        else:
+            if req.position is None or req.orientation is None:
+                return "no target pose and no joint goal"
+            if not (np.all(np.isfinite(req.position)) and np.all(np.isfinite(req.orientation))):
+                return "target pose contains NaN or inf"
+            if abs(np.linalg.norm(req.orientation) - 1.0) > 1e-2:
+                return "target orientation is not a unit quaternion"
+        if req.mode not in MODES + (ANY,):
+            return f"unknown mode {req.mode}"
+        if not (math.isfinite(req.time_limit) and req.time_limit >= 0):
+            return "time_limit must be finite and >= 0"
+        return ""
+
+    def goal_candidates(self, q_start, req: PlanRequest, rng):
+        """{mode: (q_goal, raw cost, optimised cost)}; and whether IK found any solution."""
+        modes = MODES if req.mode == ANY else (req.mode,)
+        if req.joint_goal is not None and len(req.joint_goal):
+            g = np.asarray(req.joint_goal, float)
+            out = {}
+            for m in modes:
+                e = self.ev.evaluate(g, m)
+                if e.valid:
+                    out[m] = (g, e.cost, e.cost)
+            return out, True
+        target = pose_se3(req.position, req.orientation)
+        # seeds: the start, home, and elbow-up postures of the arm's vertical plane
+        seeds = [q_start, self.robot.home] + [
+            np.clip(np.array([np.arctan2(req.position[1], req.position[0]), a, 0.0, b, 0.0, c, 0.785]),
+                    self.robot.q_min, self.robot.q_max)
+            for a, b, c in ((0.1, -2.0, 3.5), (0.3, -1.6, 3.2), (-0.3, -2.4, 3.6))]
+        sols = self.ik.solutions(target, seeds, rng, attempts=60, max_solutions=8,
+                                 accept=lambda q: not self.ev.ps.in_collision(q))
+        out = {}
+        for m in modes:
+            best = None
+            for q in sols:
+                e = self.ev.evaluate(q, m)
+                if e.valid and (best is None or e.cost < best[1]):
+                    best = (q, e.cost)
+            if best is None:
+                continue
+            q, raw = best
+            cost = raw
+            if req.optimize_goal and raw > 1e-6:
+                q, hist = optimize_goal(q, self.ev, self.rm, self.ik, target, m)
+                cost = hist[-1]
+            out[m] = (q, raw, cost)
+        return out, bool(sols)
+
+    # ------------------------------------------------------------------ planning
+    def plan(self, q_start, req: PlanRequest, feedback=None, cancelled=lambda: False) -> PlanResult:
+        t0 = time.perf_counter()
+        q_start = np.asarray(q_start, float)
+        msg = self.validate(q_start, req)
+        if msg:
+            return PlanResult(INVALID_GOAL, msg)
+        rng = np.random.default_rng(req.seed)
+        if feedback:
+            feedback("goal", 0, 0, math.nan, 0.0)
+        goals, any_ik = self.goal_candidates(q_start, req, rng)
+        if not any_ik:
+            return PlanResult(NO_IK, "no inverse-kinematics solution for the target pose",
+                              planning_time=time.perf_counter() - t0)
+        if not goals:
+            return PlanResult(NO_PATH, "no goal configuration is valid in the requested mode(s) "
+                              "(collision, band limit or a forbidden link on a band)",
+                              planning_time=time.perf_counter() - t0)
+        budget = req.time_limit if req.time_limit > 0 else 10.0
+        deadline = t0 + budget
+        results = []
+        timed_out = False
+        for k, (mode, (q_goal, raw, cost)) in enumerate(sorted(goals.items(), key=lambda kv: kv[1][2])):
+            if cancelled():
+                return PlanResult(CANCELED, "canceled", planning_time=time.perf_counter() - t0)
+            e_start = self.ev.evaluate(q_start, mode)
+            if not e_start.valid:
+                continue
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                timed_out = True
+                break
+            share = remaining / (len(goals) - k)
+            r = self._plan_mode(q_start, q_goal, mode, share, req.seed, feedback, cancelled, t0)
+            if r is None:
+                if cancelled():
+                    return PlanResult(CANCELED, "canceled", planning_time=time.perf_counter() - t0)
+                timed_out = True
+                continue
+            r.goal_cost_raw, r.goal_cost = raw, cost
+            results.append(r)
+            if req.mode == ANY and r.max_band_stretch <= min(b.rest_length / b.max_length for b in self.scene.bands):
+                break  # a no-contact path cannot be beaten
+        if not results:
+            code = TIMEOUT if timed_out else NO_PATH
+            return PlanResult(code, "no path found within the time limit" if timed_out else
+                              "the start state is not valid in any requested mode",
+                              planning_time=time.perf_counter() - t0)
+        best = min(results, key=lambda r: r.path_cost)
+        best.planning_time = time.perf_counter() - t0
+        return best
+
+    def _plan_mode(self, q_start, q_goal, mode, time_budget, seed, feedback, cancelled, t0):
+        si = self.si
+        pdef = ob.ProblemDefinition(si)
+        s, g = si.allocState(), si.allocState()
+        for i in range(self.robot.n):
+            s[i], g[i] = float(q_start[i]), float(q_goal[i])
+        pdef.setStartAndGoalStates(s, g)
+
+        def progress(it, size):
+            if feedback:
+                feedback(f"bitrrt mode {mode}", it, size, math.nan, time.perf_counter() - t0)
+
+        planner = ContactAwareBiTRRT(si, self.ev, mode, self.params, seed=seed, progress=progress)
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+        end = time.perf_counter() + time_budget
+        ptc = ob.PlannerTerminationCondition(lambda: cancelled() or time.perf_counter() > end)
+        status = planner.solve(ptc)
+        if str(status) != "Exact solution":
+            return None
+        sol = pdef.getSolutionPath()
+        path = [np.array([sol.getState(i)[j] for j in range(self.robot.n)]) for i in range(sol.getStateCount())]
+        if feedback:
+            feedback(f"post-processing mode {mode}", planner.iterations, sum(len(t) for t in planner.trees),
+                     math.nan, time.perf_counter() - t0)
+        rng = np.random.default_rng(seed + 1)
+        path = shortcut(path, planner.motion_valid, lambda q: planner._eval(q).cost, rng)
+        times, pos, vel = time_parameterize(path, self.robot.dq_max, self.velocity_scale)
+        stretch, cost = 0.0, 0.0
+        for a, b in zip(path[:-1], path[1:]):
+            ea, eb = planner._eval(a), planner._eval(b)
+            cost += state_distance(a, ea.lengths, mode, b, eb.lengths, mode, self.params.lambda_b)
+        from .postprocess import densify
+
+        for q in densify(path, self.params.resolution):
+            stretch = max(stretch, planner._eval(q).max_stretch)
+        return PlanResult(SUCCESS, f"planned in mode {mode}", mode=mode, path=path, times=times,
+                          positions=pos, velocities=vel, max_band_stretch=stretch, path_cost=cost,
+                          iterations=planner.iterations, tree_size=sum(len(t) for t in planner.trees))
