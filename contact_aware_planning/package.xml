@@ -14,6 +14,9 @@
   <exec_depend>contact_aware_msgs</exec_depend>
   <exec_depend>franka_sim_bridge</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>ompl</exec_depend>
+  <exec_depend>contact_aware_control</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -21,7 +21,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            
+            "planner = contact_aware_planning.planner_node:main",
         ],
     },
 )

@@ -46,5 +46,5 @@ scene:
     frame: panda_hand_tcp
     # Inside the bay, behind the bands: position (world) and orientation quaternion [x, y, z, w]
     # (the gripper points into the cabinet).
-    position: [0.72, 0.0, 0.66]
+    position: [0.72, 0.0, 0.58]
     orientation: [0.7071068, 0.0, 0.7071068, 0.0]

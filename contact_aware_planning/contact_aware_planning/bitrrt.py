@@ -92,10 +92,10 @@ class _Tree:
 
 
 class ContactAwareBiTRRT(ob.Planner):
-    def __init__(self, si, evaluator: StateEvaluator, mode: int, params: BiTRRTParams | None = None,
+    def __init__(self, si, evaluator: StateEvaluator, mode: int, sides, params: BiTRRTParams | None = None,
                  seed: int = 0, progress=None):
         super().__init__(si, "ContactAwareBiTRRT")
-        self.ev, self.mode = evaluator, int(mode)
+        self.ev, self.mode, self.sides = evaluator, int(mode), tuple(sides)
         self.p = params or BiTRRTParams()
         self.rng = np.random.default_rng(seed)
         self.n = si.getStateDimension()
@@ -113,7 +113,7 @@ class ContactAwareBiTRRT(ob.Planner):
         key = q.tobytes()
         e = self._cache.get(key)
         if e is None:
-            e = self.ev.evaluate(q, self.mode)
+            e = self.ev.evaluate(q, self.sides, no_contact=self.mode == 0)
             if len(self._cache) < 200000:
                 self._cache[key] = e
         return e

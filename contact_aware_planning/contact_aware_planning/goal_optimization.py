@@ -36,10 +36,10 @@ def band_length_gradient(rm, st: BandState) -> np.ndarray:
     return g
 
 
-def optimize_goal(q0, evaluator, rm, ik, target, mode, *, iters=40, gamma=0.5, dq_max=0.05, rho=1e-3):
-    """Returns (q, history of total deformation). ``q0`` must be valid in ``mode``."""
+def optimize_goal(q0, evaluator, rm, ik, target, sides, *, iters=40, gamma=0.5, dq_max=0.05, rho=1e-3):
+    """Returns (q, history of total deformation). ``q0`` must be valid with the bands on ``sides``."""
     q = np.asarray(q0, float).copy()
-    ev = evaluator.evaluate(q, mode)
+    ev = evaluator.evaluate(q, sides)
     hist = [ev.cost]
     if not ev.valid or ev.cost <= 1e-6:
         return q, hist
@@ -71,7 +71,7 @@ def optimize_goal(q0, evaluator, rm, ik, target, mode, *, iters=40, gamma=0.5, d
         if not ok:
             step *= 0.5
             continue
-        e_try = evaluator.evaluate(q_try, mode)
+        e_try = evaluator.evaluate(q_try, sides)
         if e_try.valid and e_try.cost < ev.cost - 1e-6:
             q, ev = q_try, e_try
             hist.append(ev.cost)

@@ -39,6 +39,7 @@ class PlanResult:
     code: int
     message: str
     mode: int = 0
+    sides: tuple = ()                      # per band: ABOVE (1) or BELOW (2)
     path: list = field(default_factory=list)
     times: np.ndarray = field(default_factory=lambda: np.zeros(0))
     positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
@@ -104,9 +105,12 @@ class ReachPlanner:
             g = np.asarray(req.joint_goal, float)
             out = {}
             for m in modes:
-                e = self.ev.evaluate(g, m)
+                sides = self.ev.sides_for(g, m)
+                if sides is None:
+                    continue
+                e = self.ev.evaluate(g, sides, no_contact=m == 0)
                 if e.valid:
-                    out[m] = (g, e.cost, e.cost)
+                    out[m] = (g, sides, e.cost, e.cost)
             return out, True
         target = pose_se3(req.position, req.orientation)
         # seeds: the start, home, and elbow-up postures of the arm's vertical plane
@@ -120,17 +124,20 @@ class ReachPlanner:
         for m in modes:
             best = None
             for q in sols:
-                e = self.ev.evaluate(q, m)
-                if e.valid and (best is None or e.cost < best[1]):
-                    best = (q, e.cost)
+                sides = self.ev.sides_for(q, m)
+                if sides is None:
+                    continue
+                e = self.ev.evaluate(q, sides, no_contact=m == 0)
+                if e.valid and (best is None or e.cost < best[2]):
+                    best = (q, sides, e.cost)
             if best is None:
                 continue
-            q, raw = best
+            q, sides, raw = best
             cost = raw
             if req.optimize_goal and raw > 1e-6:
-                q, hist = optimize_goal(q, self.ev, self.rm, self.ik, target, m)
+                q, hist = optimize_goal(q, self.ev, self.rm, self.ik, target, sides)
                 cost = hist[-1]
-            out[m] = (q, raw, cost)
+            out[m] = (q, sides, raw, cost)
         return out, bool(sols)
 
     # ------------------------------------------------------------------ planning
@@ -155,10 +162,10 @@ class ReachPlanner:
         deadline = t0 + budget
         results = []
         timed_out = False
-        for k, (mode, (q_goal, raw, cost)) in enumerate(sorted(goals.items(), key=lambda kv: kv[1][2])):
+        for k, (mode, (q_goal, sides, raw, cost)) in enumerate(sorted(goals.items(), key=lambda kv: kv[1][3])):
             if cancelled():
                 return PlanResult(CANCELED, "canceled", planning_time=time.perf_counter() - t0)
-            e_start = self.ev.evaluate(q_start, mode)
+            e_start = self.ev.evaluate(q_start, sides, no_contact=mode == 0)
             if not e_start.valid:
                 continue
             remaining = deadline - time.perf_counter()
@@ -166,7 +173,7 @@ class ReachPlanner:
                 timed_out = True
                 break
             share = remaining / (len(goals) - k)
-            r = self._plan_mode(q_start, q_goal, mode, share, req.seed, feedback, cancelled, t0)
+            r = self._plan_mode(q_start, q_goal, mode, sides, share, req.seed, feedback, cancelled, t0)
             if r is None:
                 if cancelled():
                     return PlanResult(CANCELED, "canceled", planning_time=time.perf_counter() - t0)
@@ -185,7 +192,7 @@ class ReachPlanner:
         best.planning_time = time.perf_counter() - t0
         return best
 
-    def _plan_mode(self, q_start, q_goal, mode, time_budget, seed, feedback, cancelled, t0):
+    def _plan_mode(self, q_start, q_goal, mode, sides, time_budget, seed, feedback, cancelled, t0):
         si = self.si
         pdef = ob.ProblemDefinition(si)
         s, g = si.allocState(), si.allocState()
@@ -197,7 +204,7 @@ class ReachPlanner:
             if feedback:
                 feedback(f"bitrrt mode {mode}", it, size, math.nan, time.perf_counter() - t0)
 
-        planner = ContactAwareBiTRRT(si, self.ev, mode, self.params, seed=seed, progress=progress)
+        planner = ContactAwareBiTRRT(si, self.ev, mode, sides, self.params, seed=seed, progress=progress)
         planner.setProblemDefinition(pdef)
         planner.setup()
         end = time.perf_counter() + time_budget
@@ -221,6 +228,6 @@ class ReachPlanner:
 
         for q in densify(path, self.params.resolution):
             stretch = max(stretch, planner._eval(q).max_stretch)
-        return PlanResult(SUCCESS, f"planned in mode {mode}", mode=mode, path=path, times=times,
+        return PlanResult(SUCCESS, f"planned in mode {mode}", mode=mode, sides=sides, path=path, times=times,
                           positions=pos, velocities=vel, max_band_stretch=stretch, path_cost=cost,
                           iterations=planner.iterations, tree_size=sum(len(t) for t in planner.trees))

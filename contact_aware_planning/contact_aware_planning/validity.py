@@ -1,7 +1,9 @@
 """State validity and band state of a robot state in a mode (DESIGN.md section 1), ROS-free.
 
 A state is valid when the robot does not collide with the nominal cabinet, every band is within
-its length limit ``L <= L_max`` and only links of the allowed set touch a band. The band state
+its length limit ``L <= L_max`` and only links of the allowed set touch a band. With several
+bands each has its own side (``sides``, ABOVE or BELOW); the plan's mode sigma decides the side of
+the bands that the goal configuration crosses (``sides_for``). The band state
 ``q_b = f_b(q_r, sigma)`` is the list of band lengths; the state cost for the transition test is
 the band deformation ``sum_b (L_b - |b1 - b0|)``.
 """
@@ -48,22 +50,34 @@ class StateEvaluator:
         self.evaluations = 0
         self.collision_checks = 0
 
-    def band_states(self, q, mode) -> list[BandState]:
+    def band_states(self, q, sides) -> list[BandState]:
         P = self.ps.surface_points(q)
-        return [bm.evaluate(P, self.ps.point_link, self.ps.link_names, mode, robot_side=side)
-                for bm, side in zip(self.bands, self.robot_side)]
+        return [bm.evaluate(P, self.ps.point_link, self.ps.link_names, side, robot_side=rs)
+                for bm, rs, side in zip(self.bands, self.robot_side, sides)]
 
-    def crosses_band(self, q) -> bool:
-        """Does any part of the robot cross a band's line (so that mode 0 is impossible)?"""
-        P = self.ps.surface_points(q)
-        for bm, side in zip(self.bands, self.robot_side):
-            up = bm.evaluate(P, self.ps.point_link, self.ps.link_names, ABOVE, robot_side=side)
-            down = bm.evaluate(P, self.ps.point_link, self.ps.link_names, BELOW, robot_side=side)
-            if up.length > bm.L0 + 1e-6 and down.length > bm.L0 + 1e-6:
-                return True
-        return False
+    def sides_for(self, q_goal, mode):
+        """Per-band interaction side for a plan in ``mode`` reaching ``q_goal``.
 
-    def evaluate(self, q, mode) -> Evaluation:
+        A band that the goal configuration crosses on both sides (it deforms the band whichever
+        way the band passes) takes the plan's mode: ABOVE (the robot above it, the band wraps
+        under) or BELOW. A band the goal configuration can pass without touching keeps that
+        side. ``None``: the mode is impossible at this goal (NO_CONTACT while a band is crossed)."""
+        P = self.ps.surface_points(q_goal)
+        sides = []
+        for bm, rs in zip(self.bands, self.robot_side):
+            up = bm.evaluate(P, self.ps.point_link, self.ps.link_names, ABOVE, robot_side=rs).length
+            down = bm.evaluate(P, self.ps.point_link, self.ps.link_names, BELOW, robot_side=rs).length
+            clear_up, clear_down = up <= bm.L0 + 1e-6, down <= bm.L0 + 1e-6
+            if clear_up or clear_down:
+                sides.append(ABOVE if clear_up and (not clear_down or mode != BELOW) else BELOW)
+            elif mode == NO_CONTACT:
+                return None
+            else:
+                sides.append(mode)
+        return tuple(sides)
+
+    def evaluate(self, q, sides, no_contact=False) -> Evaluation:
+        """Validity of q with the bands on ``sides``; ``no_contact``: no band may be deformed."""
         self.evaluations += 1
         q = np.asarray(q, float)
         if not self.robot.within_limits(q):
@@ -71,19 +85,10 @@ class StateEvaluator:
         self.collision_checks += 1
         if self.ps.in_collision(q):
             return Evaluation(False, "collision with the cabinet", [], np.inf)
-        if mode == NO_CONTACT:
-            P = self.ps.surface_points(q)
-            states = []
-            for bm, side in zip(self.bands, self.robot_side):
-                up = bm.evaluate(P, self.ps.point_link, self.ps.link_names, ABOVE, robot_side=side)
-                down = bm.evaluate(P, self.ps.point_link, self.ps.link_names, BELOW, robot_side=side)
-                st = up if up.length <= down.length else down
-                if st.length > bm.L0 + 1e-6:
-                    return Evaluation(False, "touches a band (mode 0 = no contact)", [], np.inf)
-                states.append(st)
-            return Evaluation(True, "", states, 0.0)
-        states = self.band_states(q, mode)
+        states = self.band_states(q, sides)
         for b, st in zip(self.scene.bands, states):
+            if no_contact and st.deformation_length > 1e-6:
+                return Evaluation(False, f"touches {b.name} (no contact requested)", states, np.inf)
             if st.length > st.max_length:
                 return Evaluation(False, f"{b.name} stretched beyond L_max", states, np.inf)
             bad = set(st.contact_links) - self.allowed

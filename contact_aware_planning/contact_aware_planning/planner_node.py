@@ -1,0 +1,160 @@
+"""contact_aware_planner: serves /contact_aware_planner/plan_reach (PlanReach).
+
+Plans from the latest /franka/joint_states to an end-effector pose (in the robot base frame) or
+a joint goal, in a mode (ANY, NO_CONTACT, ABOVE, BELOW), within a time limit, for a seed;
+publishes feedback while planning, honours cancel, and answers with a time-parameterised
+trajectory or a clear error code. /contact_aware_planner/markers shows the band model along the
+planned path and the end-effector path.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import threading
+
+from franka_sim_bridge.ros_interface import ensure_local_discovery
+
+ensure_local_discovery()
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from builtin_interfaces.msg import Duration  # noqa: E402
+from geometry_msgs.msg import Point  # noqa: E402
+from rclpy.action import ActionServer, CancelResponse, GoalResponse  # noqa: E402
+from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+
+from contact_aware_msgs.action import PlanReach  # noqa: E402
+from contact_aware_control.ros_conversions import joint_positions  # noqa: E402
+from franka_sim_bridge import ros_interface as ri  # noqa: E402
+from franka_sim_bridge.config import ConfigError, load_robot, load_scene  # noqa: E402
+
+from .planner import PlanRequest, ReachPlanner  # noqa: E402
+
+R = PlanReach.Result
+
+
+class PlannerNode(Node):
+    def __init__(self):
+        super().__init__("contact_aware_planner")
+        p = self.declare_parameter
+        p("scene", "stowing")
+        p("robot", "")
+        p("default_time_limit", 10.0)
+        p("velocity_scale", 0.5)
+        gp = lambda n: self.get_parameter(n).value  # noqa: E731
+        self.scene = load_scene(gp("scene"))
+        self.robot = load_robot(gp("robot") or self.scene.robot)
+        self.planner = ReachPlanner(self.robot, self.scene, velocity_scale=float(gp("velocity_scale")))
+        self.default_time_limit = float(gp("default_time_limit"))
+        self.q = None
+        self.lock = threading.Lock()
+        cb = ReentrantCallbackGroup()
+        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS,
+                                 callback_group=cb)
+        self.pub_markers = self.create_publisher(MarkerArray, ri.PLANNER_MARKERS, 1)
+        self.action = ActionServer(self, PlanReach, ri.PLAN_REACH, execute_callback=self._execute,
+                                   goal_callback=lambda g: GoalResponse.ACCEPT,
+                                   cancel_callback=lambda g: CancelResponse.ACCEPT, callback_group=cb)
+        self.get_logger().info(f"contact-aware planner for {self.robot.name} in scene '{self.scene.name}'")
+
+    def _on_state(self, msg):
+        q = joint_positions(msg, self.robot.joint_names)
+        if q is not None:
+            self.q = q
+
+    def _execute(self, handle):
+        g = handle.request
+        frame = g.target_pose.header.frame_id
+        if len(g.joint_goal) == 0 and frame not in ("", self.robot.base_frame, "world"):
+            handle.abort()
+            return R(error_code=R.INVALID_GOAL, message=f"unknown frame '{frame}' (plan in {self.robot.base_frame})")
+        if self.q is None:
+            handle.abort()
+            return R(error_code=R.INVALID_GOAL, message="no joint state received: the start state is unknown")
+        pose = g.target_pose.pose
+        req = PlanRequest(
+            position=np.array([pose.position.x, pose.position.y, pose.position.z]),
+            orientation=np.array([pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w]),
+            joint_goal=np.array(g.joint_goal, float) if len(g.joint_goal) else None,
+            mode=int(g.mode), time_limit=g.time_limit if g.time_limit > 0 else self.default_time_limit,
+            optimize_goal=bool(g.optimize_goal), seed=int(g.seed))
+
+        def feedback(stage, iterations, tree_size, best_cost, elapsed):
+            handle.publish_feedback(PlanReach.Feedback(stage=stage, iterations=int(iterations),
+                                                       tree_size=int(tree_size),
+                                                       best_cost=float(best_cost), elapsed=float(elapsed)))
+
+        with self.lock:  # one plan at a time
+            res = self.planner.plan(self.q.copy(), req, feedback=feedback,
+                                    cancelled=lambda: handle.is_cancel_requested)
+        out = R(error_code=res.code, message=res.message, mode=int(res.mode),
+                max_band_stretch=float(res.max_band_stretch), path_cost=float(res.path_cost),
+                planning_time=float(res.planning_time))
+        if res.code == R.SUCCESS:
+            jt = JointTrajectory(joint_names=list(self.robot.joint_names))
+            jt.header.frame_id = self.robot.base_frame
+            for t, q, v in zip(res.times, res.positions, res.velocities):
+                sec = int(t)
+                jt.points.append(JointTrajectoryPoint(positions=q.tolist(), velocities=v.tolist(),
+                                                      time_from_start=Duration(sec=sec, nanosec=int((t - sec) * 1e9))))
+            out.trajectory = jt
+            self._publish_markers(res)
+            handle.succeed()
+        elif res.code == R.CANCELED:
+            handle.canceled()
+        else:
+            handle.abort()
+        self.get_logger().info(f"plan: {res.message} ({res.planning_time:.2f} s)")
+        return out
+
+    def _publish_markers(self, res):
+        ma = MarkerArray()
+        ma.markers.append(Marker(action=Marker.DELETEALL))
+        ee = Marker(ns="ee_path", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
+        ee.header.frame_id = self.robot.base_frame
+        ee.scale.x = 0.005
+        ee.color.g, ee.color.a = 1.0, 1.0
+        ee.pose.orientation.w = 1.0
+        for q in res.positions:
+            p = self.planner.ev.ps.ee_position(q)
+            ee.points.append(Point(x=float(p[0]), y=float(p[1]), z=float(p[2])))
+        ma.markers.append(ee)
+        states = self.planner.ev.band_states(res.positions[-1], res.sides)
+        for i, st in enumerate(states):
+            m = Marker(ns="bands_at_goal", id=i, type=Marker.LINE_STRIP, action=Marker.ADD)
+            m.header.frame_id = self.robot.base_frame
+            m.scale.x = 0.008
+            m.color.r, m.color.a = 1.0, 1.0
+            m.pose.orientation.w = 1.0
+            m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in st.path]
+            ma.markers.append(m)
+        self.pub_markers.publish(ma)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    try:
+        node = PlannerNode()
+    except (ConfigError, ValueError) as e:
+        print(f"contact_aware_planner: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    ex = MultiThreadedExecutor(num_threads=3)
+    ex.add_node(node)
+    try:
+        ex.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
