@@ -23,8 +23,8 @@ scene:
   # in the cabinet frame (they move with the cabinet, pose_error included).
   bands:
     - name: band_low
-      start: [0.01,  0.30, 0.55]
-      end:   [0.01, -0.30, 0.55]
+      start: [0.01,  0.30, 0.65]
+      end:   [0.01, -0.30, 0.65]
       stiffness: 150.0               # axial stiffness of the whole band (N/m): T = k (L - rest_length)
       rest_length: 0.55              # unstretched length (m); shorter than the anchor distance = pretension
       max_length: 0.85               # L_max: a longer band is an invalid (unsafe) state
@@ -33,8 +33,8 @@ scene:
       damping: 0.5                   # per-edge damping (N s/m)
       segments: 16                   # flex edges
     - name: band_high
-      start: [0.01,  0.30, 0.82]
-      end:   [0.01, -0.30, 0.82]
+      start: [0.01,  0.30, 0.83]
+      end:   [0.01, -0.30, 0.83]
       stiffness: 250.0
       rest_length: 0.56
       max_length: 0.85
@@ -46,5 +46,5 @@ scene:
     frame: panda_hand_tcp
     # Inside the bay, behind the bands: position (world) and orientation quaternion [x, y, z, w]
     # (the gripper points into the cabinet).
-    position: [0.72, 0.0, 0.58]
+    position: [0.72, 0.0, 0.64]
     orientation: [0.7071068, 0.0, 0.7071068, 0.0]

@@ -122,15 +122,29 @@ class ContactAwareBiTRRT(ob.Planner):
         return self.mode if e.cost > 1e-9 else 0
 
     def motion_valid(self, q1, q2) -> tuple[bool, float]:
-        """Valid at the checking resolution; returns (valid, max cost along the motion)."""
+        """Valid at the checking resolution; returns (valid, max cost along the motion).
+
+        Besides each state's validity, the band must deform continuously: between two checked
+        states a band length may not grow by more than twice the largest displacement of the
+        robot surface. A jump means that a part of the robot crossed the band's plane on the
+        wrong side of the band (the model would let the band pass through the robot)."""
         d = float(np.linalg.norm(q2 - q1))
         k = max(1, int(math.ceil(d / self.p.resolution)))
         worst = 0.0
+        prev_q, prev_e = q1, self._eval(q1)
+        prev_P = self.ev.ps.surface_points(q1).copy()
         for i in range(1, k + 1):
-            e = self._eval(q1 + (q2 - q1) * (i / k))
+            q = q1 + (q2 - q1) * (i / k)
+            e = self._eval(q)
             if not e.valid:
                 return False, math.inf
+            P = self.ev.ps.surface_points(q).copy()
+            if prev_e.bands and e.bands:
+                disp = float(np.max(np.linalg.norm(P - prev_P, axis=1)))
+                if np.any(e.lengths - prev_e.lengths > 2.0 * disp + 2e-3):
+                    return False, math.inf
             worst = max(worst, e.cost)
+            prev_q, prev_e, prev_P = q, e, P
         return True, worst
 
     def _transition(self, c_near, c_new, state):
