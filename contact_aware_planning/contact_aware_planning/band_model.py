@@ -72,18 +72,22 @@ class BandModel:
         state = BandState(self.L0, self.L0, self.max_length, np.vstack([self.b0, self.b1]))
         if mode not in (ABOVE, BELOW):
             return state
-        rel = points - self.b0
+        cross = ((points - self.b0) @ self.e_n) * robot_side
+        crossed = np.nonzero(cross < 0)[0]
+        if crossed.size == 0:
+            return state
+        rel = points[crossed] - self.b0
         s = rel @ self.e_s
         h = rel @ self.e_h
-        crossed = (rel @ self.e_n) * robot_side < 0
         sign = 1.0 if mode == ABOVE else -1.0           # robot above: band below the points
-        inside = crossed & (s > 0) & (s < self.L0)
         hs = sign * h - self.radius                     # height above the band line, offset
-        cand = np.nonzero(inside & (hs < 0))[0]          # points the straight band would cut
-        if cand.size == 0:
+        keep = (s > 0) & (s < self.L0) & (hs < 0)        # points the straight band would cut
+        if not np.any(keep):
             return state
+        cand = crossed[keep]
+        s, hs = s[keep], hs[keep]
         # 2-D hull of anchors + candidates (in the band plane, the "down" side is -sign*h)
-        P2 = np.column_stack([np.r_[0.0, self.L0, s[cand]], np.r_[0.0, 0.0, hs[cand]]])
+        P2 = np.column_stack([np.r_[0.0, self.L0, s], np.r_[0.0, 0.0, hs]])
         try:
             hull = ConvexHull(P2)
             nodes = np.unique(hull.vertices)

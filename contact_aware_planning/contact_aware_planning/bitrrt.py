@@ -42,7 +42,7 @@ def state_distance(q1, L1, m1, q2, L2, m2, lambda_b) -> float:
 
 @dataclass
 class BiTRRTParams:
-    step: float = 0.25              # max extension (rad, joint-space norm)
+    step: float = 0.15              # max extension (rad, joint-space norm)
     resolution: float = 0.04        # motion validity checking resolution (rad)
     lambda_b: float = 4.0           # weight of the band distance
     k_constant: float = 0.02        # K of the transition test (m of band deformation)
@@ -124,28 +124,42 @@ class ContactAwareBiTRRT(ob.Planner):
     def motion_valid(self, q1, q2) -> tuple[bool, float]:
         """Valid at the checking resolution; returns (valid, max cost along the motion).
 
-        Besides each state's validity, the band must deform continuously: between two checked
-        states a band length may not grow by more than twice the largest displacement of the
-        robot surface. A jump means that a part of the robot crossed the band's plane on the
-        wrong side of the band (the model would let the band pass through the robot)."""
+        Besides each state's validity, the band must deform continuously. Between two checked
+        states whose band length changes by more than 5 mm, the motion is bisected down to
+        steps of 5 mrad, where a change larger than twice the largest displacement of the robot
+        surface is a jump: a part of the robot crossed the band's plane on the wrong side, or
+        the band would slip off the robot and snap back."""
         d = float(np.linalg.norm(q2 - q1))
         k = max(1, int(math.ceil(d / self.p.resolution)))
         worst = 0.0
         prev_q, prev_e = q1, self._eval(q1)
-        prev_P = self.ev.ps.surface_points(q1).copy()
         for i in range(1, k + 1):
             q = q1 + (q2 - q1) * (i / k)
             e = self._eval(q)
-            if not e.valid:
+            if not e.valid or not self._continuous(prev_q, prev_e, q, e, 0):
                 return False, math.inf
-            P = self.ev.ps.surface_points(q).copy()
-            if prev_e.bands and e.bands:
-                disp = float(np.max(np.linalg.norm(P - prev_P, axis=1)))
-                if np.any(e.lengths - prev_e.lengths > 2.0 * disp + 2e-3):
-                    return False, math.inf
             worst = max(worst, e.cost)
-            prev_q, prev_e, prev_P = q, e, P
+            prev_q, prev_e = q, e
         return True, worst
+
+    def _continuous(self, qa, ea, qb, eb, depth) -> bool:
+        if not (ea.bands and eb.bands):
+            return True
+        dl = float(np.max(np.abs(eb.lengths - ea.lengths)))
+        if dl <= 1e-4:
+            return True
+        Pa = self.ev.ps.surface_points(qa).copy()
+        Pb = self.ev.ps.surface_points(qb)
+        disp = float(np.max(np.linalg.norm(Pb - Pa, axis=1)))
+        step = float(np.linalg.norm(qb - qa))
+        if dl <= 2.0 * disp + 1e-4 and (dl <= 5e-3 or step <= 5e-3):
+            return True
+        if step < 1e-3 or depth > 12:
+            return dl <= 2.0 * disp + 1e-4
+        qm = 0.5 * (qa + qb)
+        em = self._eval(qm)
+        return em.valid and self._continuous(qa, ea, qm, em, depth + 1) and \
+            self._continuous(qm, em, qb, eb, depth + 1)
 
     def _transition(self, c_near, c_new, state):
         if c_new <= c_near:
@@ -210,18 +224,26 @@ class ContactAwareBiTRRT(ob.Planner):
             return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
         q_start = np.array([st[i] for i in range(self.n)])
         goal = pdef.getGoal()
-        gs = goal.getState()
-        q_goal = np.array([gs[i] for i in range(self.n)])
-        e_s, e_g = self._eval(q_start), self._eval(q_goal)
+        if hasattr(goal, "getStateCount"):
+            gstates = [goal.getState(i) for i in range(goal.getStateCount())]
+        else:
+            gstates = [goal.getState()]
+        e_s = self._eval(q_start)
         if not e_s.valid:
             return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
-        if not e_g.valid:
-            return ob.PlannerStatus(ob.PlannerStatus.INVALID_GOAL)
         ta, tb = _Tree(self.n), _Tree(self.n)
         ta.add(q_start, e_s.lengths, e_s.cost, self._node_mode(e_s), -1)
-        tb.add(q_goal, e_g.lengths, e_g.cost, self._node_mode(e_g), -1)
+        costs = []
+        for gs in gstates:  # every goal configuration is a root of the goal tree
+            q_goal = np.array([gs[i] for i in range(self.n)])
+            e_g = self._eval(q_goal)
+            if e_g.valid:
+                tb.add(q_goal, e_g.lengths, e_g.cost, self._node_mode(e_g), -1)
+                costs.append(e_g.cost)
+        if not len(tb):
+            return ob.PlannerStatus(ob.PlannerStatus.INVALID_GOAL)
         self.trees = (ta, tb)
-        states = [{"T": self.p.init_temperature, "fails": 0, "c_range": max(e_s.cost, e_g.cost, 1e-3),
+        states = [{"T": self.p.init_temperature, "fails": 0, "c_range": max([e_s.cost, 1e-3] + costs),
                    "n_ref": 0, "n_front": 0} for _ in range(2)]
         forward = True
         while not ptc():
@@ -229,7 +251,8 @@ class ContactAwareBiTRRT(ob.Planner):
             tree, other = (ta, tb) if forward else (tb, ta)
             s_tree, s_other = (states[0], states[1]) if forward else (states[1], states[0])
             if self.rng.random() < self.p.goal_bias:
-                q_rand = other.Q[0]
+                roots = [i for i, par in enumerate(other.parent) if par < 0]
+                q_rand = other.Q[roots[int(self.rng.integers(len(roots)))]]
             else:
                 q_rand = self.rng.uniform(self.lo, self.hi)
             j, _ = self._extend(tree, q_rand, s_tree)

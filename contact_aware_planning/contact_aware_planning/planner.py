@@ -98,8 +98,9 @@ class ReachPlanner:
             return "time_limit must be finite and >= 0"
         return ""
 
-    def goal_candidates(self, q_start, req: PlanRequest, rng):
-        """{mode: (q_goal, raw cost, optimised cost)}; and whether IK found any solution."""
+    def goal_candidates(self, q_start, req: PlanRequest, rng, max_goals=3):
+        """{mode: (goal configurations best first, band sides, raw cost of the best IK goal,
+        cost of the best optimised goal)}; and whether IK found any solution."""
         modes = MODES if req.mode == ANY else (req.mode,)
         if req.joint_goal is not None and len(req.joint_goal):
             g = np.asarray(req.joint_goal, float)
@@ -110,7 +111,7 @@ class ReachPlanner:
                     continue
                 e = self.ev.evaluate(g, sides, no_contact=m == 0)
                 if e.valid:
-                    out[m] = (g, sides, e.cost, e.cost)
+                    out[m] = ([g], sides, e.cost, e.cost)
             return out, True
         target = pose_se3(req.position, req.orientation)
         # seeds: the start, home, and elbow-up postures of the arm's vertical plane
@@ -122,22 +123,28 @@ class ReachPlanner:
                                  accept=lambda q: not self.ev.ps.in_collision(q))
         out = {}
         for m in modes:
-            best = None
+            by_sides = {}
             for q in sols:
                 sides = self.ev.sides_for(q, m)
                 if sides is None:
                     continue
                 e = self.ev.evaluate(q, sides, no_contact=m == 0)
-                if e.valid and (best is None or e.cost < best[2]):
-                    best = (q, sides, e.cost)
-            if best is None:
+                if e.valid:
+                    by_sides.setdefault(sides, []).append((e.cost, q))
+            if not by_sides:
                 continue
-            q, sides, raw = best
-            cost = raw
-            if req.optimize_goal and raw > 1e-6:
-                q, hist = optimize_goal(q, self.ev, self.rm, self.ik, target, sides)
-                cost = hist[-1]
-            out[m] = (q, sides, raw, cost)
+            # the band sides with the least deformed goal; its goals, best first
+            sides = min(by_sides, key=lambda k: min(c for c, _ in by_sides[k]))
+            cands = sorted(by_sides[sides], key=lambda cq: cq[0])[:max_goals]
+            raw = cands[0][0]
+            goals = []
+            for c, q in cands:
+                if req.optimize_goal and c > 1e-6:
+                    q, hist = optimize_goal(q, self.ev, self.rm, self.ik, target, sides)
+                    c = hist[-1]
+                goals.append((c, q))
+            goals.sort(key=lambda cq: cq[0])
+            out[m] = ([q for _, q in goals], sides, raw, goals[0][0])
         return out, bool(sols)
 
     # ------------------------------------------------------------------ planning
@@ -162,7 +169,7 @@ class ReachPlanner:
         deadline = t0 + budget
         results = []
         timed_out = False
-        for k, (mode, (q_goal, sides, raw, cost)) in enumerate(sorted(goals.items(), key=lambda kv: kv[1][3])):
+        for k, (mode, (q_goals, sides, raw, cost)) in enumerate(sorted(goals.items(), key=lambda kv: kv[1][3])):
             if cancelled():
                 return PlanResult(CANCELED, "canceled", planning_time=time.perf_counter() - t0)
             e_start = self.ev.evaluate(q_start, sides, no_contact=mode == 0)
@@ -173,7 +180,7 @@ class ReachPlanner:
                 timed_out = True
                 break
             share = remaining / (len(goals) - k)
-            r = self._plan_mode(q_start, q_goal, mode, sides, share, req.seed, feedback, cancelled, t0)
+            r = self._plan_mode(q_start, q_goals, mode, sides, share, req.seed, feedback, cancelled, t0)
             if r is None:
                 if cancelled():
                     return PlanResult(CANCELED, "canceled", planning_time=time.perf_counter() - t0)
@@ -192,13 +199,20 @@ class ReachPlanner:
         best.planning_time = time.perf_counter() - t0
         return best
 
-    def _plan_mode(self, q_start, q_goal, mode, sides, time_budget, seed, feedback, cancelled, t0):
+    def _plan_mode(self, q_start, q_goals, mode, sides, time_budget, seed, feedback, cancelled, t0):
         si = self.si
         pdef = ob.ProblemDefinition(si)
-        s, g = si.allocState(), si.allocState()
+        s = si.allocState()
         for i in range(self.robot.n):
-            s[i], g[i] = float(q_start[i]), float(q_goal[i])
-        pdef.setStartAndGoalStates(s, g)
+            s[i] = float(q_start[i])
+        pdef.addStartState(s)
+        goal = ob.GoalStates(si)
+        for q_goal in q_goals:
+            g = si.allocState()
+            for i in range(self.robot.n):
+                g[i] = float(q_goal[i])
+            goal.addState(g)
+        pdef.setGoal(goal)
 
         def progress(it, size):
             if feedback:

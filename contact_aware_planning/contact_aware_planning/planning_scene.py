@@ -45,6 +45,7 @@ class PlanningScene:
         self._pt_local = np.concatenate(local)
         self.point_link = np.concatenate(link_idx)
         self._q = None
+        self._P = None
 
     def set_q(self, q):
         q = np.asarray(q, float)
@@ -53,12 +54,16 @@ class PlanningScene:
         self.data.qpos[self.sm.qpos_adr] = q
         mujoco.mj_kinematics(self.model, self.data)
         self._q = q.copy()
+        self._P = None
 
     def surface_points(self, q) -> np.ndarray:
         """World positions (N x 3) of the robot's surface points at q; ``point_link`` names them."""
         self.set_q(q)
-        R = self.data.geom_xmat[self._pt_geom].reshape(-1, 3, 3)
-        return self.data.geom_xpos[self._pt_geom] + np.einsum("nij,nj->ni", R, self._pt_local)
+        if self._P is None:
+            R = self.data.geom_xmat[self._pt_geom].reshape(-1, 3, 3)
+            self._P = self.data.geom_xpos[self._pt_geom] + np.einsum("nij,nj->ni", R, self._pt_local)
+            self._P.flags.writeable = False
+        return self._P
 
     def in_collision(self, q) -> bool:
         """Robot against the nominal cabinet (closer than the collision margin counts)."""

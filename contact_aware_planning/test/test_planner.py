@@ -1,0 +1,128 @@
+"""Contact-aware reach planning in the stowing scene (ROS-free): success in both modes, valid
+paths, goal optimisation, error codes, cancel, determinism."""
+import numpy as np
+import pytest
+
+from contact_aware_planning.band_model import ABOVE, BELOW, NO_CONTACT
+from contact_aware_planning.goal_optimization import optimize_goal
+from contact_aware_planning.ik import pose_se3
+from contact_aware_planning.planner import (ANY, CANCELED, INVALID_GOAL, NO_IK, NO_PATH, SUCCESS,
+                                            PlanRequest, ReachPlanner)
+from contact_aware_planning.postprocess import densify
+from franka_sim_bridge.config import load_robot, load_scene
+
+ROBOT = load_robot("panda")
+SCENE = load_scene("stowing")
+
+
+@pytest.fixture(scope="module")
+def planner():
+    return ReachPlanner(ROBOT, SCENE)
+
+
+def request(mode, seed, **kw):
+    return PlanRequest(SCENE.goal.position, SCENE.goal.orientation, mode=mode, seed=seed,
+                       time_limit=kw.pop("time_limit", 10.0), **kw)
+
+
+def check_path(planner, r):
+    ev = planner.ev
+    states = densify(list(r.positions), 0.01)  # finer than the planner's checking resolution
+    prev = None
+    for q in states:
+        e = ev.evaluate(q, r.sides)
+        assert e.valid, e.reason
+        assert not ev.ps.in_collision(q)
+        for st in e.bands:
+            assert st.length <= st.max_length
+            assert set(st.contact_links) <= set(ROBOT.band_contact_links)
+        if prev is not None:  # the band state changes continuously: no switch of side (mode)
+            assert np.all(np.abs(e.lengths - prev) < 0.05)
+        prev = e.lengths
+    # end effector at the goal
+    p = ev.ps.ee_position(r.positions[-1])
+    assert np.linalg.norm(p - SCENE.goal.position) < 1e-3
+    # timing within the joint velocity limits
+    dt = np.diff(r.times)
+    v = np.abs(np.diff(r.positions, axis=0)) / dt[:, None]
+    assert np.all(v <= ROBOT.dq_max + 1e-9) and np.all(dt > 0)
+    np.testing.assert_allclose(r.positions[0], ROBOT.home)
+
+
+@pytest.mark.parametrize("mode", [ABOVE, BELOW])
+def test_reaches_goal_behind_bands_in_both_modes_for_ten_seeds(planner, mode):
+    # A generous time limit keeps the test independent of the machine's speed; the 10 s figure
+    # is measured by the benchmark (python -m contact_aware_planning.benchmark).
+    for seed in range(10):
+        r = planner.plan(ROBOT.home, request(mode, seed, time_limit=60.0))
+        assert r.code == SUCCESS, (seed, r.message)
+        assert r.mode == mode
+        # the bands the goal crosses are on the mode's side, and the goal deforms a band
+        assert mode in r.sides and r.goal_cost > 0
+        check_path(planner, r)
+
+
+def test_goal_optimisation_lowers_band_stretch(planner):
+    target = pose_se3(SCENE.goal.position, SCENE.goal.orientation)
+    rng = np.random.default_rng(3)
+    seeds = [np.array([0, a, 0, b, 0, c, 0.785]) for a, b, c in ((0.1, -2.0, 3.5), (0.3, -1.6, 3.2))]
+    sols = planner.ik.solutions(target, seeds, rng, attempts=40, max_solutions=8,
+                                accept=lambda q: not planner.ev.ps.in_collision(q))
+    lowered = 0
+    for q in sols:
+        for mode in (ABOVE, BELOW):
+            sides = planner.ev.sides_for(q, mode)
+            e = planner.ev.evaluate(q, sides)
+            if not e.valid or e.cost < 1e-4:
+                continue
+            q_opt, hist = optimize_goal(q, planner.ev, planner.rm, planner.ik, target, sides)
+            e_opt = planner.ev.evaluate(q_opt, sides)
+            assert e_opt.valid and e_opt.cost <= e.cost + 1e-12
+            assert np.linalg.norm(planner.ev.ps.ee_position(q_opt) - SCENE.goal.position) < 1e-3
+            if e_opt.max_stretch < e.max_stretch - 1e-3:
+                lowered += 1
+    assert lowered >= 1
+
+
+def test_any_mode_returns_a_mode_that_contacts_no_more_than_needed(planner):
+    r = planner.plan(ROBOT.home, request(ANY, 0))
+    assert r.code == SUCCESS and r.mode in (ABOVE, BELOW)
+    check_path(planner, r)
+
+
+def test_no_contact_mode_is_impossible_for_this_goal(planner):
+    r = planner.plan(ROBOT.home, request(NO_CONTACT, 0))
+    assert r.code == NO_PATH and "mode" in r.message
+
+
+@pytest.mark.parametrize("kw, code, text", [
+    ({"position": np.array([np.nan, 0.0, 0.5])}, INVALID_GOAL, "NaN"),
+    ({"orientation": np.array([0.0, 0.0, 0.0, 3.0])}, INVALID_GOAL, "unit quaternion"),
+    ({"joint_goal": np.zeros(6)}, INVALID_GOAL, "6 values"),
+    ({"joint_goal": np.full(7, 3.5)}, INVALID_GOAL, "outside the joint limits"),
+    ({"position": np.array([2.0, 0.0, 0.5])}, NO_IK, "inverse-kinematics"),
+])
+def test_bad_goals(planner, kw, code, text):
+    req = request(ANY, 0, time_limit=2.0)
+    for k, v in kw.items():
+        setattr(req, k, v)
+    r = planner.plan(ROBOT.home, req)
+    assert r.code == code and text in r.message, r.message
+
+
+def test_cancel_stops_planning(planner):
+    calls = {"n": 0}
+
+    def cancelled():
+        calls["n"] += 1
+        return calls["n"] > 3
+
+    r = planner.plan(ROBOT.home, request(BELOW, 1, time_limit=30.0), cancelled=cancelled)
+    assert r.code == CANCELED and r.planning_time < 5.0
+
+
+def test_deterministic_for_a_seed(planner):
+    a = planner.plan(ROBOT.home, request(ABOVE, 4))
+    b = ReachPlanner(ROBOT, SCENE).plan(ROBOT.home, request(ABOVE, 4))  # a fresh planner
+    assert a.code == b.code == SUCCESS and a.iterations == b.iterations
+    np.testing.assert_allclose(a.positions, b.positions, atol=1e-9)  # same plan, to rounding
