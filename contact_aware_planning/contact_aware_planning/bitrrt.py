@@ -43,7 +43,7 @@ def state_distance(q1, L1, m1, q2, L2, m2, lambda_b) -> float:
 @dataclass
 class BiTRRTParams:
     step: float = 0.15              # max extension (rad, joint-space norm)
-    resolution: float = 0.04        # motion validity checking resolution (rad)
+    resolution: float = 0.02        # motion validity checking resolution (rad)
     lambda_b: float = 4.0           # weight of the band distance
     k_constant: float = 0.02        # K of the transition test (m of band deformation)
     init_temperature: float = 1.0

@@ -47,6 +47,9 @@ class StateEvaluator:
             self.bands.append(BandModel(b0, b1, b.max_length, b.radius))
         self.robot_side = [float(np.sign(bm.crossing_side(np.zeros((1, 3)))[0]) or -1.0) for bm in self.bands]
         self.allowed = set(robot.band_contact_links)
+        # a band deformed by less than this (m) is grazed, not pressed: the allowed-link rule
+        # applies above it (the model's resolution is the band radius)
+        self.graze = 1e-3
         self.evaluations = 0
         self.collision_checks = 0
 
@@ -92,6 +95,6 @@ class StateEvaluator:
             if st.length > st.max_length:
                 return Evaluation(False, f"{b.name} stretched beyond L_max", states, np.inf)
             bad = set(st.contact_links) - self.allowed
-            if bad:
+            if bad and st.deformation_length > self.graze:
                 return Evaluation(False, f"{b.name} touches {sorted(bad)}", states, np.inf)
         return Evaluation(True, "", states, float(sum(st.deformation_length for st in states)))

@@ -35,7 +35,8 @@ def check_path(planner, r):
         assert not ev.ps.in_collision(q)
         for st in e.bands:
             assert st.length <= st.max_length
-            assert set(st.contact_links) <= set(ROBOT.band_contact_links)
+            if st.deformation_length > ev.graze:
+                assert set(st.contact_links) <= set(ROBOT.band_contact_links)
         if prev is not None:  # the band state changes continuously: no switch of side (mode)
             assert np.all(np.abs(e.lengths - prev) < 0.05)
         prev = e.lengths
