@@ -1,0 +1,146 @@
+"""Planner benchmarks (prints figures; not a test).
+
+Over ``--seeds`` seeds of the stowing scene:
+* the contact-aware BiTRRT, modes ABOVE and BELOW: success within the time limit, median and
+  p90 planning time, band stretch (L / L_max) of the result;
+* OMPL's own C++ RRTConnect to the same goal configuration (a) with the bands as obstacles (any
+  band deformation is invalid) and (b) with the bands ignored, whose paths are then checked
+  with the band model: how often they break the band limit or the allowed-link rule, or need
+  the band to pass through the robot;
+* time per band-model evaluation (both bands) and per collision check.
+
+    python -m contact_aware_planning.benchmark [--seeds 50] [--time-limit 10]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+
+from franka_sim_bridge.config import load_robot, load_scene
+
+from .band_model import ABOVE, BELOW
+from .planner import PlanRequest, ReachPlanner
+from .postprocess import densify
+
+
+def band_check_of_path(ev, path):
+    """'ok', or why the path is not acceptable for the bands, the band sides taken from
+    continuity (the side on which the band deforms continuously along the path)."""
+    states = densify(path, 0.01)
+    verdicts = []
+    for sides in ((ABOVE, ABOVE), (ABOVE, BELOW), (BELOW, BELOW), (BELOW, ABOVE)):
+        prev, ok, why = None, True, "ok"
+        for q in states:
+            e = ev.evaluate(q, sides)
+            L = np.array([b.length for b in e.bands]) if e.bands else None
+            if L is not None and prev is not None and np.any(np.abs(L - prev) > 0.02):
+                ok, why = False, "band passes through the robot"
+                break
+            if not e.valid:
+                ok, why = False, e.reason
+                break
+            prev = L
+        if ok:
+            return "ok"
+        verdicts.append(why)
+    return min(verdicts, key=lambda w: w != "band passes through the robot")
+
+
+def rrtconnect(planner, q_start, q_goal, time_limit, seed, bands_as_obstacles):
+    ev = planner.ev
+    si = ob.SpaceInformation(planner.space)
+    n = planner.robot.n
+
+    def valid(s):
+        q = np.array([s[i] for i in range(n)])
+        if ev.ps.in_collision(q):
+            return False
+        if bands_as_obstacles:
+            for sides in ((ABOVE, ABOVE), (BELOW, BELOW)):
+                if any(st.deformation_length > 1e-6 for st in ev.band_states(q, sides)):
+                    return False
+        return True
+
+    si.setStateValidityChecker(valid)
+    si.setStateValidityCheckingResolution(0.005)
+    si.setup()
+    ob.RNG.setSeed(seed + 1)
+    pdef = ob.ProblemDefinition(si)
+    s, g = si.allocState(), si.allocState()
+    for i in range(n):
+        s[i], g[i] = float(q_start[i]), float(q_goal[i])
+    pdef.setStartAndGoalStates(s, g)
+    rrt = og.RRTConnect(si)
+    rrt.setProblemDefinition(pdef)
+    rrt.setup()
+    t0 = time.perf_counter()
+    status = rrt.solve(time_limit)
+    dt = time.perf_counter() - t0
+    if str(status) != "Exact solution":
+        return None, dt
+    path = pdef.getSolutionPath()
+    return [np.array([path.getState(i)[j] for j in range(n)]) for i in range(path.getStateCount())], dt
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seeds", type=int, default=50)
+    ap.add_argument("--time-limit", type=float, default=10.0)
+    a = ap.parse_args()
+    robot, scene = load_robot("panda"), load_scene("stowing")
+    planner = ReachPlanner(robot, scene)
+    ev = planner.ev
+    q = planner.robot.home
+    # component timings
+    goal_q = None
+    r0 = planner.plan(q, PlanRequest(scene.goal.position, scene.goal.orientation, mode=BELOW, seed=0))
+    if r0.code == 0:
+        goal_q = r0.positions[-1]
+    qs = [goal_q if goal_q is not None else q] * 500
+    t = time.perf_counter()
+    for i, qq in enumerate(qs):
+        ev.band_states(qq + (i % 2) * 1e-6, (BELOW, BELOW))
+    t_band = (time.perf_counter() - t) / len(qs)
+    t = time.perf_counter()
+    for i, qq in enumerate(qs):
+        ev.ps.in_collision(qq + (i % 2) * 1e-6)
+    t_col = (time.perf_counter() - t) / len(qs)
+    print(f"band model (2 bands, in contact): {1e6 * t_band:.0f} us per evaluation; "
+          f"collision check: {1e6 * t_col:.1f} us")
+    goals = {}
+    for mode in (ABOVE, BELOW):
+        times, stretch, ok = [], [], 0
+        for seed in range(a.seeds):
+            r = planner.plan(q, PlanRequest(scene.goal.position, scene.goal.orientation, mode=mode,
+                                            seed=seed, time_limit=a.time_limit))
+            times.append(r.planning_time)
+            if r.code == 0:
+                ok += 1
+                stretch.append(r.max_band_stretch)
+                goals.setdefault(mode, r.positions[-1])
+        times = np.array(times)
+        print(f"contact-aware BiTRRT, mode {mode}: success {ok}/{a.seeds} ({100 * ok / a.seeds:.0f} %), "
+              f"time median {np.median(times):.2f} s p90 {np.percentile(times, 90):.2f} s, "
+              f"band stretch of the result median {np.median(stretch) if stretch else float('nan'):.3f} "
+              f"max {max(stretch) if stretch else float('nan'):.3f}", flush=True)
+    for label, obstacles in (("bands as obstacles", True), ("bands ignored", False)):
+        for mode, q_goal in goals.items():
+            found, verdicts, times = 0, {}, []
+            n = min(a.seeds, 20)
+            for seed in range(n):
+                path, dt = rrtconnect(planner, q, q_goal, a.time_limit, seed, obstacles)
+                times.append(dt)
+                if path is not None:
+                    found += 1
+                    v = band_check_of_path(ev, path)
+                    verdicts[v] = verdicts.get(v, 0) + 1
+            print(f"OMPL RRTConnect, {label}, goal of mode {mode}: path found {found}/{n}, "
+                  f"time median {np.median(times):.2f} s; band check of the paths: {verdicts or '-'}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
