@@ -15,7 +15,7 @@ test: setup
 	@$(ENV) export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST && python -m pytest -p no:cacheprovider $(PYTEST_ARGS)
 
 bench: setup
-	@$(ENV) python -m franka_sim_bridge.benchmark $(BENCH_ARGS) && python -m contact_aware_control.benchmark
+	@$(ENV) python -m franka_sim_bridge.benchmark $(BENCH_ARGS) && python -m contact_aware_control.benchmark && python -m contact_aware_planning.benchmark
 
 clean:
 	rm -rf build .venv
