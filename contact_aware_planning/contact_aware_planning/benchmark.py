@@ -50,7 +50,7 @@ def band_check_of_path(ev, path):
     return min(verdicts, key=lambda w: w != "band passes through the robot")
 
 
-def rrtconnect(planner, q_start, q_goal, time_limit, seed, bands_as_obstacles):
+def rrtconnect(planner, q_start, q_goal, time_limit, bands_as_obstacles):
     ev = planner.ev
     si = ob.SpaceInformation(planner.space)
     n = planner.robot.n
@@ -68,7 +68,6 @@ def rrtconnect(planner, q_start, q_goal, time_limit, seed, bands_as_obstacles):
     si.setStateValidityChecker(valid)
     si.setStateValidityCheckingResolution(0.005)
     si.setup()
-    ob.RNG.setSeed(seed + 1)
     pdef = ob.ProblemDefinition(si)
     s, g = si.allocState(), si.allocState()
     for i in range(n):
@@ -90,6 +89,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=int, default=50)
     ap.add_argument("--time-limit", type=float, default=10.0)
+    ap.add_argument("--rrt-runs", type=int, default=20, help="RRTConnect runs per variant (unseeded)")
+    ap.add_argument("--skip-bitrrt", action="store_true")
     a = ap.parse_args()
     robot, scene = load_robot("panda"), load_scene("stowing")
     planner = ReachPlanner(robot, scene)
@@ -113,6 +114,12 @@ def main():
           f"collision check: {1e6 * t_col:.1f} us")
     goals = {}
     for mode in (ABOVE, BELOW):
+        cands, _ = planner.goal_candidates(q, PlanRequest(scene.goal.position, scene.goal.orientation,
+                                                          mode=mode), np.random.default_rng(0))
+        if mode in cands:
+            goals[mode] = cands[mode][0][0]
+        if a.skip_bitrrt:
+            continue
         times, stretch, ok = [], [], 0
         for seed in range(a.seeds):
             r = planner.plan(q, PlanRequest(scene.goal.position, scene.goal.orientation, mode=mode,
@@ -121,7 +128,6 @@ def main():
             if r.code == 0:
                 ok += 1
                 stretch.append(r.max_band_stretch)
-                goals.setdefault(mode, r.positions[-1])
         times = np.array(times)
         print(f"contact-aware BiTRRT, mode {mode}: success {ok}/{a.seeds} ({100 * ok / a.seeds:.0f} %), "
               f"time median {np.median(times):.2f} s p90 {np.percentile(times, 90):.2f} s, "
@@ -130,9 +136,9 @@ def main():
     for label, obstacles in (("bands as obstacles", True), ("bands ignored", False)):
         for mode, q_goal in goals.items():
             found, verdicts, times = 0, {}, []
-            n = min(a.seeds, 20)
-            for seed in range(n):
-                path, dt = rrtconnect(planner, q, q_goal, a.time_limit, seed, obstacles)
+            n = a.rrt_runs
+            for _ in range(n):
+                path, dt = rrtconnect(planner, q, q_goal, a.time_limit, obstacles)
                 times.append(dt)
                 if path is not None:
                     found += 1
