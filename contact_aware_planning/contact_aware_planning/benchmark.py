@@ -19,6 +19,7 @@ import time
 import numpy as np
 from ompl import base as ob
 from ompl import geometric as og
+from ompl import util as ou
 
 from franka_sim_bridge.config import load_robot, load_scene
 
@@ -92,6 +93,7 @@ def main():
     ap.add_argument("--rrt-runs", type=int, default=20, help="RRTConnect runs per variant (unseeded)")
     ap.add_argument("--skip-bitrrt", action="store_true")
     a = ap.parse_args()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)  # RRTConnect's per-run chatter
     robot, scene = load_robot("panda"), load_scene("stowing")
     planner = ReachPlanner(robot, scene)
     ev = planner.ev
