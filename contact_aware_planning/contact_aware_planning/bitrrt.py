@@ -125,7 +125,7 @@ class ContactAwareBiTRRT(ob.Planner):
         """Valid at the checking resolution; returns (valid, max cost along the motion).
 
         Besides each state's validity, the band must deform continuously. Between two checked
-        states whose band length changes by more than 5 mm, the motion is bisected down to
+        states whose band length changes by more than 1 cm, the motion is bisected down to
         steps of 5 mrad, where a change larger than twice the largest displacement of the robot
         surface is a jump: a part of the robot crossed the band's plane on the wrong side, or
         the band would slip off the robot and snap back."""
@@ -152,7 +152,7 @@ class ContactAwareBiTRRT(ob.Planner):
         Pb = self.ev.ps.surface_points(qb)
         disp = float(np.max(np.linalg.norm(Pb - Pa, axis=1)))
         step = float(np.linalg.norm(qb - qa))
-        if dl <= 2.0 * disp + 1e-4 and (dl <= 5e-3 or step <= 5e-3):
+        if dl <= 2.0 * disp + 1e-4 and (dl <= 1e-2 or step <= 5e-3):
             return True
         if step < 1e-3 or depth > 12:
             return dl <= 2.0 * disp + 1e-4
