@@ -21,7 +21,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            
+            "record = contact_aware_bringup.record:main",
         ],
     },
 )

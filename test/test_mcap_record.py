@@ -1,0 +1,109 @@
+"""MCAP recorder and reader: every message comes back equal, in order, with its time; the file
+is a valid MCAP; a recorder killed with SIGKILL leaves a readable file."""
+import os
+import signal
+import time
+
+import pytest
+from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from contact_aware_bringup import bag
+from contact_aware_bringup.msgdefs import definition
+from contact_aware_msgs.msg import Contact, ContactArray
+
+
+def test_definitions_include_dependencies():
+    d = definition("contact_aware_msgs/ContactArray")
+    assert d.startswith("std_msgs/Header header\nContact[] contacts")
+    for dep in ("MSG: std_msgs/msg/Header", "MSG: contact_aware_msgs/msg/Contact",
+                "MSG: builtin_interfaces/msg/Time", "MSG: geometry_msgs/msg/Point"):
+        assert dep in d
+
+
+def _publish(probe, n):
+    js_pub = probe.node.create_publisher(JointState, "/rec/joint_states", 10)
+    cmd_pub = probe.node.create_publisher(Float64MultiArray, "/rec/commands", 10)
+    c_pub = probe.node.create_publisher(ContactArray, "/rec/contacts", 10)
+    sent = {"/rec/joint_states": [], "/rec/commands": [], "/rec/contacts": []}
+    for i in range(n):
+        js = JointState(name=[f"j{k}" for k in range(7)], position=[0.01 * i + k for k in range(7)])
+        js.header.stamp.sec = i
+        cmd = Float64MultiArray(data=[float(i), -float(i)])
+        ca = ContactArray(contacts=[Contact(link="panda_link5", object="band_low", force=0.5 * i,
+                                            stiffness=float("inf"))])
+        for topic, pub, m in (("/rec/joint_states", js_pub, js), ("/rec/commands", cmd_pub, cmd),
+                              ("/rec/contacts", c_pub, ca)):
+            pub.publish(m)
+            sent[topic].append(m)
+        time.sleep(0.005)
+    return sent
+
+
+def _wait_subscribed(probe, rec, topics):
+    assert probe.wait_for(lambda: all(probe.node.count_subscribers(t) > 0 for t in topics), 30), rec.output
+    time.sleep(0.5)
+
+
+def test_record_then_read_back(probe, launch, tmp_path):
+    out = tmp_path / "rec.mcap"
+    topics = ["/rec/joint_states", "/rec/commands", "/rec/contacts"]
+    # publishers first, so that the recorder discovers them
+    probe.node.create_publisher(JointState, topics[0], 10)
+    probe.node.create_publisher(Float64MultiArray, topics[1], 10)
+    probe.node.create_publisher(ContactArray, topics[2], 10)
+    rec = launch("contact_aware_bringup.record", {"output": str(out), "topics": topics}, name="recorder")
+    _wait_subscribed(probe, rec, topics)
+    sent = _publish(probe, 50)
+    time.sleep(1.0)
+    rec.stop()
+    assert "wrote 150 messages" in rec.output, rec.output
+    got = {t: [] for t in topics}
+    times = []
+    for m in bag.messages(out):
+        got[m.topic].append(m)
+        times.append(m.log_time)
+    types = {"/rec/joint_states": JointState, "/rec/commands": Float64MultiArray, "/rec/contacts": ContactArray}
+    for t in topics:  # equal and in order (compared as messages: CDR padding bytes may differ)
+        assert [deserialize_message(m.data, types[t]) for m in got[t]] == sent[t], t
+    assert times == sorted(times) and times[0] > 1e18  # nanoseconds since the epoch
+    js = got["/rec/joint_states"][7].message
+    assert js.header.stamp.sec == 7 and list(js.position)[:2] == [0.07, 1.07]
+    assert got["/rec/contacts"][3].message.contacts[0].object == "band_low"
+    meta = got["/rec/joint_states"][0].channel_metadata
+    assert "offered_qos_profiles" in meta and "reliability" in meta["offered_qos_profiles"]
+    # the file passes the MCAP reader's validation (summary, CRCs, chunk indexes)
+    with open(out, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        header = reader.get_header()
+        assert header.profile == "ros2"
+        s = reader.get_summary()
+        assert s.statistics.message_count == 150
+        assert {sc.encoding for sc in s.schemas.values()} == {"ros2msg"}
+        assert {ch.message_encoding for ch in s.channels.values()} == {"cdr"}
+        assert sum(1 for _ in reader.iter_messages()) == 150
+
+
+def test_sigkill_leaves_a_readable_file(probe, launch, tmp_path):
+    out = tmp_path / "killed.mcap"
+    topics = ["/rec/joint_states", "/rec/commands", "/rec/contacts"]
+    probe.node.create_publisher(JointState, topics[0], 10)
+    probe.node.create_publisher(Float64MultiArray, topics[1], 10)
+    probe.node.create_publisher(ContactArray, topics[2], 10)
+    rec = launch("contact_aware_bringup.record", {"output": str(out), "topics": topics, "chunk_size": 4096},
+                 name="recorder")
+    _wait_subscribed(probe, rec, topics)
+    sent = _publish(probe, 300)
+    time.sleep(1.0)
+    os.killpg(rec.proc.pid, signal.SIGKILL)
+    rec.proc.wait(10)
+    msgs = list(bag.messages(out))
+    assert len(msgs) > 100  # everything up to the last complete chunk
+    types = {"/rec/joint_states": JointState, "/rec/commands": Float64MultiArray, "/rec/contacts": ContactArray}
+    by_topic = {}
+    for m in msgs:
+        by_topic.setdefault(m.topic, []).append(deserialize_message(m.data, types[m.topic]))
+    for t, got in by_topic.items():
+        assert got == sent[t][:len(got)]  # a prefix of what was sent, intact
