@@ -22,6 +22,7 @@ setup(
     entry_points={
         "console_scripts": [
             "record = contact_aware_bringup.record:main",
+            "play = contact_aware_bringup.play:main",
         ],
     },
 )

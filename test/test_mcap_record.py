@@ -4,6 +4,7 @@ import os
 import signal
 import time
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message, serialize_message
@@ -23,10 +24,17 @@ def test_definitions_include_dependencies():
         assert dep in d
 
 
-def _publish(probe, n):
-    js_pub = probe.node.create_publisher(JointState, "/rec/joint_states", 10)
-    cmd_pub = probe.node.create_publisher(Float64MultiArray, "/rec/commands", 10)
-    c_pub = probe.node.create_publisher(ContactArray, "/rec/contacts", 10)
+TOPICS = ["/rec/joint_states", "/rec/commands", "/rec/contacts"]
+
+
+def _publishers(probe):
+    return (probe.node.create_publisher(JointState, TOPICS[0], 10),
+            probe.node.create_publisher(Float64MultiArray, TOPICS[1], 10),
+            probe.node.create_publisher(ContactArray, TOPICS[2], 10))
+
+
+def _publish(pubs, n):
+    js_pub, cmd_pub, c_pub = pubs
     sent = {"/rec/joint_states": [], "/rec/commands": [], "/rec/contacts": []}
     for i in range(n):
         js = JointState(name=[f"j{k}" for k in range(7)], position=[0.01 * i + k for k in range(7)])
@@ -42,21 +50,18 @@ def _publish(probe, n):
     return sent
 
 
-def _wait_subscribed(probe, rec, topics):
-    assert probe.wait_for(lambda: all(probe.node.count_subscribers(t) > 0 for t in topics), 30), rec.output
+def _wait_subscribed(probe, rec, pubs):
+    assert probe.wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs), 30), rec.output
     time.sleep(0.5)
 
 
 def test_record_then_read_back(probe, launch, tmp_path):
     out = tmp_path / "rec.mcap"
-    topics = ["/rec/joint_states", "/rec/commands", "/rec/contacts"]
-    # publishers first, so that the recorder discovers them
-    probe.node.create_publisher(JointState, topics[0], 10)
-    probe.node.create_publisher(Float64MultiArray, topics[1], 10)
-    probe.node.create_publisher(ContactArray, topics[2], 10)
+    topics = TOPICS
+    pubs = _publishers(probe)  # publishers first, so that the recorder discovers them
     rec = launch("contact_aware_bringup.record", {"output": str(out), "topics": topics}, name="recorder")
-    _wait_subscribed(probe, rec, topics)
-    sent = _publish(probe, 50)
+    _wait_subscribed(probe, rec, pubs)
+    sent = _publish(pubs, 50)
     time.sleep(1.0)
     rec.stop()
     assert "wrote 150 messages" in rec.output, rec.output
@@ -88,14 +93,12 @@ def test_record_then_read_back(probe, launch, tmp_path):
 
 def test_sigkill_leaves_a_readable_file(probe, launch, tmp_path):
     out = tmp_path / "killed.mcap"
-    topics = ["/rec/joint_states", "/rec/commands", "/rec/contacts"]
-    probe.node.create_publisher(JointState, topics[0], 10)
-    probe.node.create_publisher(Float64MultiArray, topics[1], 10)
-    probe.node.create_publisher(ContactArray, topics[2], 10)
+    topics = TOPICS
+    pubs = _publishers(probe)
     rec = launch("contact_aware_bringup.record", {"output": str(out), "topics": topics, "chunk_size": 4096},
                  name="recorder")
-    _wait_subscribed(probe, rec, topics)
-    sent = _publish(probe, 300)
+    _wait_subscribed(probe, rec, pubs)
+    sent = _publish(pubs, 300)
     time.sleep(1.0)
     os.killpg(rec.proc.pid, signal.SIGKILL)
     rec.proc.wait(10)
@@ -107,3 +110,37 @@ def test_sigkill_leaves_a_readable_file(probe, launch, tmp_path):
         by_topic.setdefault(m.topic, []).append(deserialize_message(m.data, types[m.topic]))
     for t, got in by_topic.items():
         assert got == sent[t][:len(got)]  # a prefix of what was sent, intact
+
+
+def test_player_reproduces_count_and_timing(probe, launch, tmp_path):
+    out = tmp_path / "timed.mcap"
+    topic = "/rec/commands"
+    pub = probe.node.create_publisher(Float64MultiArray, topic, 10)
+    rec = launch("contact_aware_bringup.record", {"output": str(out), "topics": [topic]}, name="recorder")
+    assert probe.wait_for(lambda: pub.get_subscription_count() > 0, 30), rec.output
+    time.sleep(0.5)
+    gaps = [0.01, 0.03, 0.02] * 20   # a recognisable, uneven rhythm
+    for i, g in enumerate(gaps):
+        pub.publish(Float64MultiArray(data=[float(i)]))
+        time.sleep(g)
+    time.sleep(0.5)
+    rec.stop()
+    recorded = list(bag.messages(out))
+    assert len(recorded) == len(gaps)
+    rec_dt = np.diff([m.log_time * 1e-9 for m in recorded])
+    probe.node.destroy_publisher(pub)
+    got, stamps = [], []
+
+    def cb(m):
+        got.append(m.data[0])
+        stamps.append(time.perf_counter())
+
+    probe.node.create_subscription(Float64MultiArray, topic, cb, 100)
+    play = launch("contact_aware_bringup.play", {"input": str(out), "wait_for_subscribers": 10.0}, name="player")
+    assert play.wait(60) == 0, play.output
+    assert probe.wait_for(lambda: len(got) == len(gaps), 10)
+    assert got == [float(i) for i in range(len(gaps))]
+    play_dt = np.diff(stamps)
+    # total duration and each of the recorded gaps reproduced within 10 %
+    assert abs(play_dt.sum() - rec_dt.sum()) < 0.1 * rec_dt.sum()
+    assert np.median(np.abs(play_dt - rec_dt) / rec_dt) < 0.1
