@@ -16,7 +16,8 @@ from franka_sim_bridge.config import RobotConfig, SceneConfig
 from .bitrrt import BiTRRTParams, ContactAwareBiTRRT, state_distance
 from .goal_optimization import optimize_goal
 from .ik import IKSolver, pose_se3
-from .postprocess import shortcut, time_parameterize
+from .planning_scene import PlanningScene
+from .postprocess import densify, shortcut, time_parameterize
 from .validity import MODES, StateEvaluator
 
 ANY = 255
@@ -55,9 +56,9 @@ class PlanResult:
 
 class ReachPlanner:
     def __init__(self, robot: RobotConfig, scene: SceneConfig, params: BiTRRTParams | None = None,
-                 velocity_scale=0.5):
+                 velocity_scale=0.5, collision_margin=0.005):
         self.robot, self.scene = robot, scene
-        self.ev = StateEvaluator(robot, scene)
+        self.ev = StateEvaluator(robot, scene, PlanningScene(robot, scene, collision_margin=collision_margin))
         self.rm = RobotModel(robot)
         self.ik = IKSolver(self.rm, max_iter=300)
         self.params = params or BiTRRTParams()
@@ -238,8 +239,6 @@ class ReachPlanner:
         for a, b in zip(path[:-1], path[1:]):
             ea, eb = planner._eval(a), planner._eval(b)
             cost += state_distance(a, ea.lengths, mode, b, eb.lengths, mode, self.params.lambda_b)
-        from .postprocess import densify
-
         for q in densify(path, self.params.resolution):
             stretch = max(stretch, planner._eval(q).max_stretch)
         return PlanResult(SUCCESS, f"planned in mode {mode}", mode=mode, sides=sides, path=path, times=times,

@@ -1,6 +1,6 @@
 """contact_aware_planner: serves /contact_aware_planner/plan_reach (PlanReach).
 
-Plans from the latest /franka/joint_states to an end-effector pose (in the robot base frame) or
+Plans from the current /franka/joint_states (read when the goal arrives) to an end-effector pose (in the robot base frame) or
 a joint goal, in a mode (ANY, NO_CONTACT, ABOVE, BELOW), within a time limit, for a seed;
 publishes feedback while planning, honours cancel, and answers with a time-parameterised
 trajectory or a clear error code. /contact_aware_planner/markers shows the band model along the
@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import sys
 import threading
+import time
 
 from franka_sim_bridge.ros_interface import ensure_local_discovery
 
@@ -46,16 +47,19 @@ class PlannerNode(Node):
         p("robot", "")
         p("default_time_limit", 10.0)
         p("velocity_scale", 0.5)
+        p("collision_margin", 0.005)
+        p("state_wait", 5.0)
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         self.scene = load_scene(gp("scene"))
         self.robot = load_robot(gp("robot") or self.scene.robot)
-        self.planner = ReachPlanner(self.robot, self.scene, velocity_scale=float(gp("velocity_scale")))
+        self.planner = ReachPlanner(self.robot, self.scene, velocity_scale=float(gp("velocity_scale")),
+                                    collision_margin=float(gp("collision_margin")))
         self.default_time_limit = float(gp("default_time_limit"))
+        self.state_wait = float(gp("state_wait"))
         self.q = None
         self.lock = threading.Lock()
         cb = ReentrantCallbackGroup()
-        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS,
-                                 callback_group=cb)
+        self._cb = cb
         self.pub_markers = self.create_publisher(MarkerArray, ri.PLANNER_MARKERS, 1)
         self.action = ActionServer(self, PlanReach, ri.PLAN_REACH, execute_callback=self._execute,
                                    goal_callback=lambda g: GoalResponse.ACCEPT,
@@ -67,13 +71,26 @@ class PlannerNode(Node):
         if q is not None:
             self.q = q
 
+    def _start_state(self):
+        """The current joint state, taken when a goal arrives: a subscription only for that
+        moment, so that the 1 kHz state stream does not load the planner while it plans."""
+        self.q = None
+        sub = self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS,
+                                       callback_group=self._cb)
+        deadline = time.monotonic() + self.state_wait
+        while self.q is None and time.monotonic() < deadline:
+            time.sleep(0.005)
+        self.destroy_subscription(sub)
+        return self.q
+
     def _execute(self, handle):
         g = handle.request
         frame = g.target_pose.header.frame_id
         if len(g.joint_goal) == 0 and frame not in ("", self.robot.base_frame, "world"):
             handle.abort()
             return R(error_code=R.INVALID_GOAL, message=f"unknown frame '{frame}' (plan in {self.robot.base_frame})")
-        if self.q is None:
+        q_start = self._start_state()
+        if q_start is None:
             handle.abort()
             return R(error_code=R.INVALID_GOAL, message="no joint state received: the start state is unknown")
         pose = g.target_pose.pose
@@ -90,7 +107,7 @@ class PlannerNode(Node):
                                                        best_cost=float(best_cost), elapsed=float(elapsed)))
 
         with self.lock:  # one plan at a time
-            res = self.planner.plan(self.q.copy(), req, feedback=feedback,
+            res = self.planner.plan(q_start.copy(), req, feedback=feedback,
                                     cancelled=lambda: handle.is_cancel_requested)
         out = R(error_code=res.code, message=res.message, mode=int(res.mode),
                 max_band_stretch=float(res.max_band_stretch), path_cost=float(res.path_cost),
