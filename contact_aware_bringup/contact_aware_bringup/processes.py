@@ -1,12 +1,14 @@
 """Start ROS 2 nodes as child processes (``python -m <module> --ros-args ...``) and stop them.
 
-Used by the launchers and by the multi-node tests. Every child runs with
+Used by the launchers and by the multi-node tests (a child still running when the parent's
+interpreter exits is stopped at exit). Every child runs with
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the caller's environment set it, inherits
 ``ROS_DOMAIN_ID``, runs in its own process group, and is stopped with SIGINT, then SIGTERM,
 then SIGKILL, so nothing is left behind.
 """
 from __future__ import annotations
 
+import atexit
 import os
 import signal
 import subprocess
@@ -57,6 +59,7 @@ class NodeProcess:
                                      start_new_session=True, bufsize=1)
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
+        atexit.register(self.stop)  # a launcher that dies still takes its children down
 
     def _read(self):
         f = open(self.log_path, "w") if self.log_path else None
