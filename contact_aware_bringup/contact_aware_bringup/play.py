@@ -21,6 +21,8 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
+from franka_sim_bridge import ros_interface as ri  # noqa: E402
+
 from . import bag  # noqa: E402
 from .record import message_class  # noqa: E402
 
@@ -89,23 +91,9 @@ class Player(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    try:
-        node = Player()
-    except (ValueError, OSError) as e:
-        print(f"mcap_player: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        node.run()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        print(f"[mcap_player] published {node.published} messages from {node.path}", flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
+    return ri.run_node(Player, "mcap_player", spin=lambda node: node.run(), args=args,
+                       on_exit=lambda node: print(f"[mcap_player] published {node.published} messages "
+                                                  f"from {node.path}", flush=True))
 
 if __name__ == "__main__":
     sys.exit(main())

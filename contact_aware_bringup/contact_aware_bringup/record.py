@@ -18,11 +18,11 @@ from franka_sim_bridge.ros_interface import ensure_local_discovery
 
 ensure_local_discovery()
 
-import rclpy  # noqa: E402
 from mcap.writer import CompressionType, Writer  # noqa: E402
-from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy  # noqa: E402
+
+from franka_sim_bridge import ros_interface as ri  # noqa: E402
 
 from .msgdefs import definition, normalize  # noqa: E402
 
@@ -61,6 +61,7 @@ class Recorder(Node):
         self.writer.start(profile="ros2", library="contact_aware_bringup mcap_recorder")
         self.schemas, self.channels, self.subs, self.counts = {}, {}, {}, {}
         self.path = out
+        self.t_start = time.monotonic()
         self.create_timer(float(self.get_parameter("discovery_period").value), self._discover)
         self.get_logger().info(f"recording {sorted(self.topics) or 'all topics'} to {out}")
         self._discover()
@@ -111,23 +112,15 @@ class Recorder(Node):
         self.file.close()
 
 
-def main(args=None):
-    rclpy.init(args=args)
-    node = Recorder()
-    t0 = time.monotonic()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.close()
-        total = sum(node.counts.values())
-        print(f"[mcap_recorder] wrote {total} messages in {time.monotonic() - t0:.1f} s to {node.path}: "
-              + ", ".join(f"{t} {n}" for t, n in sorted(node.counts.items())), flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+def _close(node):
+    node.close()
+    total = sum(node.counts.values())
+    print(f"[mcap_recorder] wrote {total} messages in {time.monotonic() - node.t_start:.1f} s to "
+          f"{node.path}: " + ", ".join(f"{t} {n}" for t, n in sorted(node.counts.items())), flush=True)
 
+
+def main(args=None):
+    return ri.run_node(Recorder, "mcap_recorder", on_exit=_close, args=args)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -22,9 +22,7 @@ from franka_sim_bridge.ros_interface import ensure_local_discovery
 ensure_local_discovery()
 
 import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
 from rclpy.action import ActionServer, CancelResponse, GoalResponse  # noqa: E402
-from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.task import Future  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -265,26 +263,14 @@ class ControllerNode(Node):
         g.done.set_result(res)
 
 
-def main(args=None):
-    rclpy.init(args=args)
-    try:
-        node = ControllerNode()
-    except (ConfigError, ValueError) as e:
-        print(f"contact_aware_controller: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        ages = ", ".join(f"{k} ms: {v}" for k, v in sorted(node.contact_age_hist.items()))
-        print(f"[contact_aware_controller] {node.ticks} ticks, {node.late_ticks} late (> 1 ms), "
-              f"{node.bad_states} bad states; contact age at tick: {ages}", flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+def _report(node):
+    ages = ", ".join(f"{k} ms: {v}" for k, v in sorted(node.contact_age_hist.items()))
+    print(f"[contact_aware_controller] {node.ticks} ticks, {node.late_ticks} late (> 1 ms), "
+          f"{node.bad_states} bad states; contact age at tick: {ages}", flush=True)
 
+
+def main(args=None):
+    return ri.run_node(ControllerNode, "contact_aware_controller", on_exit=_report, args=args)
 
 if __name__ == "__main__":
     sys.exit(main())

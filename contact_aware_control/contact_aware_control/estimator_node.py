@@ -17,8 +17,6 @@ from franka_sim_bridge.ros_interface import ensure_local_discovery
 ensure_local_discovery()
 
 import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
@@ -106,22 +104,7 @@ class EstimatorNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    try:
-        node = EstimatorNode()
-    except (ConfigError, ValueError) as e:
-        print(f"stiffness_estimator: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
+    return ri.run_node(EstimatorNode, "stiffness_estimator", args=args)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -110,7 +110,7 @@ class StiffnessEstimator:
         row of contact i at q. Returns [(stiffness, variance)] in the order of ``contacts``."""
         q = np.asarray(q, float)
         free = list(self.tracks)
-        new_tracks, out = [], []
+        new_tracks = []
         for i, (link, obj, pos, force) in enumerate(contacts):
             pos = np.asarray(pos, float)
             t = self._match(link, obj, pos, free)

@@ -99,7 +99,6 @@ class BandModel:
         # 3-D positions of the nodes: anchors, and the surface points offset by the band radius
         X = np.vstack([self.b0, self.b1,
                        points[cand[nodes[2:] - 2]] - sign * self.radius * self.e_h])
-        n = len(nodes)
         # Edge i-j (left to right in s) is valid when no node lies below the segment: the band
         # would cut the robot there. Checking the hull's nodes is exact (a point below a chord
         # of the lower hull implies a hull vertex below it). Weights: 3-D distances.

@@ -8,7 +8,6 @@ planned path and the end-effector path.
 """
 from __future__ import annotations
 
-import math
 import sys
 import threading
 import time
@@ -18,12 +17,11 @@ from franka_sim_bridge.ros_interface import ensure_local_discovery
 ensure_local_discovery()
 
 import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
 from builtin_interfaces.msg import Duration  # noqa: E402
 from geometry_msgs.msg import Point  # noqa: E402
 from rclpy.action import ActionServer, CancelResponse, GoalResponse  # noqa: E402
 from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor  # noqa: E402
+from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
@@ -32,7 +30,7 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 from contact_aware_msgs.action import PlanReach  # noqa: E402
 from contact_aware_control.ros_conversions import joint_positions  # noqa: E402
 from franka_sim_bridge import ros_interface as ri  # noqa: E402
-from franka_sim_bridge.config import ConfigError, load_robot, load_scene  # noqa: E402
+from franka_sim_bridge.config import load_robot, load_scene  # noqa: E402
 
 from .planner import PlanRequest, ReachPlanner  # noqa: E402
 
@@ -153,25 +151,14 @@ class PlannerNode(Node):
         self.pub_markers.publish(ma)
 
 
-def main(args=None):
-    rclpy.init(args=args)
-    try:
-        node = PlannerNode()
-    except (ConfigError, ValueError) as e:
-        print(f"contact_aware_planner: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
+def _spin(node):
     ex = MultiThreadedExecutor(num_threads=3)
     ex.add_node(node)
-    try:
-        ex.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    ex.spin()
 
+
+def main(args=None):
+    return ri.run_node(PlannerNode, "contact_aware_planner", spin=_spin, args=args)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -14,8 +14,6 @@ import re
 import threading
 import time
 
-import numpy as np
-
 from .ros_interface import ensure_local_discovery
 
 ensure_local_discovery()

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -198,10 +198,9 @@ def description_share(package: str) -> Path:
     """Share directory of a robot-description package installed from PyPI (cmeel prefix)."""
     import importlib.util
 
-    import cmeel  # noqa: F401  - installed with example-robot-data
-
-    spec = importlib.util.find_spec("cmeel")
-    for base in (Path(p).parent for p in spec.submodule_search_locations or []):
+    spec = importlib.util.find_spec("cmeel")  # installed with example-robot-data
+    locations = (spec.submodule_search_locations or []) if spec else []
+    for base in (Path(p).parent for p in locations):
         cand = base / "cmeel.prefix" / "share" / package
         if cand.is_dir():
             return cand

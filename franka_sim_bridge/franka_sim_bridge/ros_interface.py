@@ -50,3 +50,33 @@ def stamp_from_seconds(t: float):
 
 def seconds_from_stamp(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+def run_node(make_node, name, *, spin=None, on_exit=None, args=None) -> int:
+    """The ``main`` of every node: init, build the node (a configuration error is printed and
+    exits with 2, nothing started), spin until Ctrl-C or shutdown, clean up. ``spin(node)``
+    defaults to ``rclpy.spin``; ``on_exit(node)`` runs before the node is destroyed."""
+    import sys
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from .config import ConfigError
+
+    rclpy.init(args=args)
+    try:
+        node = make_node()
+    except (ConfigError, ValueError, OSError) as e:
+        print(f"{name}: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        (spin or rclpy.spin)(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if on_exit is not None:
+            on_exit(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

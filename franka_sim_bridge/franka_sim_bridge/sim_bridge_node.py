@@ -33,7 +33,7 @@ ensure_local_discovery()
 
 import rclpy  # noqa: E402
 from geometry_msgs.msg import PoseStamped, WrenchStamped  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -326,30 +326,21 @@ def format_summary(s: dict) -> str:
     return "; ".join(parts)
 
 
-def main(args=None):
-    rclpy.init(args=args)
-    try:
-        node = SimBridgeNode()
-    except (ConfigError, ValueError) as e:
-        print(f"franka_sim_bridge: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
+def _spin(node):
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     node.start()
-    try:
-        while rclpy.ok() and not node.finished.is_set():
-            executor.spin_once(timeout_sec=0.05)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.stop()
-        summary = format_summary(node.summary())
-        print(f"[franka_sim_bridge] summary: {summary}", flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    while rclpy.ok() and not node.finished.is_set():
+        executor.spin_once(timeout_sec=0.05)
 
+
+def _stop(node):
+    node.stop()
+    print(f"[franka_sim_bridge] summary: {format_summary(node.summary())}", flush=True)
+
+
+def main(args=None):
+    return ri.run_node(SimBridgeNode, "franka_sim_bridge", spin=_spin, on_exit=_stop, args=args)
 
 if __name__ == "__main__":
     sys.exit(main())
