@@ -18,6 +18,7 @@ from .goal_optimization import optimize_goal
 from .ik import IKSolver, pose_se3
 from .planning_scene import PlanningScene
 from .postprocess import densify, shortcut, time_parameterize
+from .band_model import NO_CONTACT
 from .validity import MODES, StateEvaluator
 
 ANY = 255
@@ -99,6 +100,14 @@ class ReachPlanner:
             return "time_limit must be finite and >= 0"
         return ""
 
+    def _goal_in_mode(self, q, mode):
+        """(band sides, evaluation) if q is a valid goal in ``mode``, else None."""
+        sides = self.ev.sides_for(q, mode)
+        if sides is None:
+            return None
+        e = self.ev.evaluate(q, sides, no_contact=mode == NO_CONTACT)
+        return (sides, e) if e.valid else None
+
     def goal_candidates(self, q_start, req: PlanRequest, rng, max_goals=3):
         """{mode: (goal configurations best first, band sides, raw cost of the best IK goal,
         cost of the best optimised goal)}; and whether IK found any solution."""
@@ -107,12 +116,9 @@ class ReachPlanner:
             g = np.asarray(req.joint_goal, float)
             out = {}
             for m in modes:
-                sides = self.ev.sides_for(g, m)
-                if sides is None:
-                    continue
-                e = self.ev.evaluate(g, sides, no_contact=m == 0)
-                if e.valid:
-                    out[m] = ([g], sides, e.cost, e.cost)
+                found = self._goal_in_mode(g, m)
+                if found is not None:
+                    out[m] = ([g], found[0], found[1].cost, found[1].cost)
             return out, True
         target = pose_se3(req.position, req.orientation)
         # seeds: the start, home, and elbow-up postures of the arm's vertical plane
@@ -126,12 +132,9 @@ class ReachPlanner:
         for m in modes:
             by_sides = {}
             for q in sols:
-                sides = self.ev.sides_for(q, m)
-                if sides is None:
-                    continue
-                e = self.ev.evaluate(q, sides, no_contact=m == 0)
-                if e.valid:
-                    by_sides.setdefault(sides, []).append((e.cost, q))
+                found = self._goal_in_mode(q, m)
+                if found is not None:
+                    by_sides.setdefault(found[0], []).append((found[1].cost, q))
             if not by_sides:
                 continue
             # the band sides with the least deformed goal; its goals, best first
@@ -189,8 +192,6 @@ class ReachPlanner:
                 continue
             r.goal_cost_raw, r.goal_cost = raw, cost
             results.append(r)
-            if req.mode == ANY and r.max_band_stretch <= min(b.rest_length / b.max_length for b in self.scene.bands):
-                break  # a no-contact path cannot be beaten
         if not results:
             code = TIMEOUT if timed_out else NO_PATH
             return PlanResult(code, "no path found within the time limit" if timed_out else

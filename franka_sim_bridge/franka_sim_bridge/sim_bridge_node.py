@@ -133,11 +133,9 @@ class SimBridgeNode(Node):
 
     # ---------------------------------------------------------------- commands
     def _on_command(self, msg: Float64MultiArray):
-        data = list(msg.data)
         try:
-            self.sim._check(data)
+            data = self.sim.validate_command(msg.data)
         except CommandError as e:
-            self.sim.rejected_commands += 1
             self.get_logger().warning(
                 f"rejected command ({self.sim.rejected_commands} so far): {e}; keeping the last valid command",
                 throttle_duration_sec=1.0)
@@ -154,7 +152,7 @@ class SimBridgeNode(Node):
         with self._cmd_lock:
             cmd, self._pending_cmd = self._pending_cmd, None
         if cmd is not None:
-            self.sim.set_command(cmd)
+            self.sim.apply_command(cmd)  # validated when it arrived
 
     # ---------------------------------------------------------------- loop
     def _stamp(self):

@@ -133,16 +133,23 @@ class FrankaSim:
                 f"[{self.robot.q_min[i]:.4f}, {self.robot.q_max[i]:.4f}]")
         return q
 
-    def set_command(self, q_cmd):
-        """Set the joint position target. Raises CommandError (and keeps the last valid one)."""
+    def validate_command(self, q_cmd) -> np.ndarray:
+        """The command as a checked array; raises CommandError and counts the rejection."""
         try:
-            q = self._check(q_cmd)
+            return self._check(q_cmd)
         except CommandError:
             self.rejected_commands += 1
             raise
+
+    def apply_command(self, q: np.ndarray):
+        """Set a target that ``validate_command`` returned."""
         self.q_cmd = q
         self.data.ctrl[:] = q
         self.accepted_commands += 1
+
+    def set_command(self, q_cmd):
+        """Set the joint position target. Raises CommandError (and keeps the last valid one)."""
+        self.apply_command(self.validate_command(q_cmd))
 
     # ------------------------------------------------------------------ physics
     def step(self, n: int = 1):
