@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Contact.msg"
   "msg/ContactArray.msg"
   "msg/ControllerStatus.msg"
+  "msg/BandArray.msg"
   "action/ExecuteTrajectory.action"
   "action/PlanReach.action"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs trajectory_msgs action_msgs

@@ -1,14 +1,24 @@
-"""Main job (for now: the simulator alone). Starts the MuJoCo Franka simulator on the stowing
-scene, headless, prints once a second what it publishes, and a summary when stopped (Ctrl-C or
-``--duration``). Writes a rendered frame of the scene when off-screen rendering works.
+"""Main job: the simulated stowing demo, end to end.
 
-    python -m contact_aware_bringup.demo [--duration S] [--mode realtime|lockstep] [--scene NAME]
+Starts the MuJoCo simulator on the stowing scene, the stiffness estimator, the contact-aware
+controller, the contact-aware planner and the MCAP recorder (all topics); sends a PlanReach goal
+for the scene's goal inside the cabinet, executes the planned trajectory with ExecuteTrajectory,
+prints progress and a summary (plan time, mode, success, peak contact force against f_max, final
+end-effector error), and writes the report of the bag.
 
-The planner, controller and estimator join this launcher with their issues (DESIGN.md).
+    python -m contact_aware_bringup.demo [--mode lockstep|realtime] [--plan-mode any|above|below|no_contact]
+        [--force-limit 15] [--seed 0] [--out runs] [--run-dir DIR] [--no-report]
+
+Everything of a run goes to one directory: ``run.mcap``, ``summary.json``, ``report/`` (PNG
+figures, ``report.txt``, rendered frames) and one log per node. Ctrl-C cancels the running goal
+and stops every process. Exit status 0 when the arm reached the goal within 1 cm with no contact
+force above 1.1 f_max.
 """
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import signal
 import sys
 import threading
@@ -16,119 +26,278 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+import numpy as np
+
 from franka_sim_bridge.ros_interface import ensure_local_discovery
 
 ensure_local_discovery()
 
+from franka_sim_bridge.config import load_scene  # noqa: E402
+
+from .control_stack import start_stack, stop_stack  # noqa: E402
 from .processes import NodeProcess  # noqa: E402
 
-TOPICS = [
-    ("/franka/joint_states", "sensor_msgs.msg", "JointState"),
-    ("/joint_states", "sensor_msgs.msg", "JointState"),
-    ("/franka_robot_state_broadcaster/external_joint_torques", "sensor_msgs.msg", "JointState"),
-    ("/franka_robot_state_broadcaster/external_wrench_in_base_frame", "geometry_msgs.msg", "WrenchStamped"),
-    ("/franka_robot_state_broadcaster/current_pose", "geometry_msgs.msg", "PoseStamped"),
-    ("/sim/contacts", "contact_aware_msgs.msg", "ContactArray"),
-    ("/clock", "rosgraph_msgs.msg", "Clock"),
-]
+PLAN_MODES = {"no_contact": 0, "above": 1, "below": 2, "any": 255}
+MODE_NAMES = {0: "NO_CONTACT", 1: "ABOVE", 2: "BELOW", 255: "ANY"}
+GOAL_TOLERANCE_M = 0.01     # end-effector distance that counts as reached
+FORCE_TOLERANCE = 1.1       # peak contact force allowed, as a multiple of f_max
 
 
-class Monitor:
-    """Counts messages per topic and keeps the latest of each (one rclpy node, own thread)."""
+class Interrupted(Exception):
+    pass
 
-    def __init__(self):
-        import importlib
 
+class DemoClient:
+    """The launcher's own rclpy node (own thread): action clients, and a monitor of the
+    ground-truth contacts and the end-effector pose."""
+
+    def __init__(self, stop: threading.Event):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        from contact_aware_msgs.msg import ContactArray
+        from franka_sim_bridge import ros_interface as ri
+        from geometry_msgs.msg import PoseStamped
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-        rclpy.init()
-        self.rclpy = rclpy
-        self.node = rclpy.create_node("demo_monitor")
-        self.counts = {t: 0 for t, _, _ in TOPICS}
-        self.latest = {}
-        self.max_force = 0.0
-        qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
-        for topic, mod, name in TOPICS:
-            cls = getattr(importlib.import_module(mod), name)
-            self.node.create_subscription(cls, topic, self._cb(topic), qos)
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C is ours
+        self.rclpy, self.stop = rclpy, stop
+        self.node = rclpy.create_node("stowing_demo")
+        self.lock = threading.Lock()
+        self.peaks: dict[str, float] = {}   # "link/object" -> peak ground-truth force
+        self.pose = None
+        reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(ContactArray, ri.SIM_CONTACTS, self._on_contacts, reliable)
+        self.node.create_subscription(PoseStamped, ri.CURRENT_POSE, self._on_pose, ri.STATE_SUB_QOS)
         self.ex = SingleThreadedExecutor()
         self.ex.add_node(self.node)
-        self._stop = threading.Event()
+        self._quit = threading.Event()
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
 
-    def _cb(self, topic):
-        def cb(msg):
-            self.counts[topic] += 1
-            self.latest[topic] = msg
-            if topic == "/sim/contacts":
-                for c in msg.contacts:
-                    self.max_force = max(self.max_force, c.force)
-        return cb
+    def _on_contacts(self, msg):
+        with self.lock:
+            for c in msg.contacts:
+                k = f"{c.link}/{c.object}"
+                self.peaks[k] = max(self.peaks.get(k, 0.0), c.force)
+
+    def _on_pose(self, msg):
+        p = msg.pose.position
+        self.pose = np.array([p.x, p.y, p.z])
 
     def _spin(self):
-        while not self._stop.is_set():
+        while not self._quit.is_set():
             self.ex.spin_once(timeout_sec=0.05)
 
+    def wait(self, predicate, timeout, what):
+        end = time.monotonic() + timeout
+        while not predicate():
+            if self.stop.is_set():
+                raise Interrupted(what)
+            if time.monotonic() > end:
+                raise TimeoutError(f"timed out after {timeout:.0f} s {what}")
+            time.sleep(0.02)
+
+    def run_action(self, action_type, name, goal, timeout, show_feedback):
+        """Sends a goal and waits for its result; prints feedback once a second; Ctrl-C
+        cancels the goal (and raises Interrupted)."""
+        from rclpy.action import ActionClient
+
+        client = ActionClient(self.node, action_type, name)
+        try:
+            self.wait(lambda: client.server_is_ready(), 60, f"waiting for {name}")
+            last = [0.0]
+
+            def fb(f):
+                if time.monotonic() - last[0] >= 1.0:
+                    last[0] = time.monotonic()
+                    show_feedback(f.feedback)
+
+            fut = client.send_goal_async(goal, feedback_callback=fb)
+            self.wait(fut.done, 30, f"for {name} to accept the goal")
+            handle = fut.result()
+            if not handle.accepted:
+                raise RuntimeError(f"{name} rejected the goal")
+            rf = handle.get_result_async()
+            try:
+                self.wait(rf.done, timeout, f"for the result of {name}")
+            except (Interrupted, TimeoutError):
+                cf = handle.cancel_goal_async()
+                end = time.monotonic() + 5
+                while not (rf.done() and cf.done()) and time.monotonic() < end:
+                    time.sleep(0.02)
+                raise
+            return rf.result().result
+        finally:
+            client.destroy()
+
     def close(self):
-        self._stop.set()
+        self._quit.set()
         self.thread.join(timeout=5)
         self.node.destroy_node()
         self.rclpy.try_shutdown()
 
 
+def _seconds(d) -> float:
+    return d.sec + 1e-9 * d.nanosec
+
+
+def plan_goal(scene, mode, seed, time_limit):
+    from contact_aware_msgs.action import PlanReach
+
+    g = PlanReach.Goal(mode=mode, time_limit=float(time_limit), optimize_goal=True, seed=int(seed))
+    g.target_pose.header.frame_id = "panda_link0"
+    p, o = scene.goal.position, scene.goal.orientation
+    g.target_pose.pose.position.x, g.target_pose.pose.position.y, g.target_pose.pose.position.z = map(float, p)
+    (g.target_pose.pose.orientation.x, g.target_pose.pose.orientation.y, g.target_pose.pose.orientation.z,
+     g.target_pose.pose.orientation.w) = map(float, o)
+    return g
+
+
+def start_processes(a, scene, run_dir):
+    sim_time = a.mode == "lockstep"
+    procs = [NodeProcess("contact_aware_bringup.record",
+                         {"output": str(run_dir / "run.mcap"), "use_sim_time": sim_time},
+                         name="recorder", log_path=run_dir / "recorder.log")]
+    procs.append(NodeProcess("contact_aware_planning.planner_node",
+                             {"scene": a.scene, "use_sim_time": sim_time,
+                              "collision_margin": a.collision_margin, "velocity_scale": a.velocity_scale},
+                             name="planner", log_path=run_dir / "planner.log"))
+    procs += start_stack(a.scene, mode=a.mode, force_limit=a.force_limit, log_dir=run_dir,
+                         sim_params={"frames_dir": str(run_dir / "report" / "frames"),
+                                     "frame_period": a.frame_period})
+    return procs
+
+
+def run(a, stop: threading.Event) -> int:
+    from contact_aware_msgs.action import ExecuteTrajectory, PlanReach
+
+    scene = load_scene(a.scene)
+    run_dir = Path(a.run_dir) if a.run_dir else Path(a.out) / datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    summary = {"scene": scene.name, "sim_mode": a.mode, "force_limit": a.force_limit,
+               "goal_position": [float(v) for v in scene.goal.position], "run_dir": str(run_dir),
+               "bag": str(run_dir / "run.mcap"), "interrupted": False}
+    say = lambda *m: print("[demo]", *m, flush=True)  # noqa: E731
+    say(f"run directory {run_dir}; starting simulator ({a.mode}, scene {scene.name}), estimator, "
+        f"controller (f_max {a.force_limit} N), planner and recorder")
+    procs = []
+    client = None
+    t0 = time.monotonic()
+    try:
+        client = DemoClient(stop)
+        procs = start_processes(a, scene, run_dir)
+        client.wait(lambda: client.pose is not None, 120, "for the simulator's first state")
+        say(f"simulator up after {time.monotonic() - t0:.1f} s; end-effector at {np.round(client.pose, 3).tolist()}")
+
+        mode = PLAN_MODES[a.plan_mode]
+        say(f"planning to {np.round(scene.goal.position, 3).tolist()} in mode {MODE_NAMES[mode]} "
+            f"(time limit {a.time_limit:.0f} s, seed {a.seed})")
+        pr = client.run_action(
+            PlanReach, "/contact_aware_planner/plan_reach", plan_goal(scene, mode, a.seed, a.time_limit),
+            a.time_limit + 120,
+            lambda f: say(f"  planning: {f.stage}, {f.iterations} iterations, tree {f.tree_size}, "
+                          f"{f.elapsed:.1f} s"))
+        traj = pr.trajectory
+        summary["plan"] = {"error_code": int(pr.error_code), "message": pr.message, "mode": MODE_NAMES.get(pr.mode, str(pr.mode)),
+                           "planning_time": pr.planning_time, "path_cost": pr.path_cost,
+                           "max_band_stretch": pr.max_band_stretch, "points": len(traj.points),
+                           "duration": _seconds(traj.points[-1].time_from_start) if traj.points else 0.0}
+        say(f"plan: {pr.message} in {pr.planning_time:.2f} s, mode {summary['plan']['mode']}, "
+            f"{len(traj.points)} points over {summary['plan']['duration']:.1f} s, "
+            f"max band stretch {pr.max_band_stretch:.3f} of L_max")
+        if pr.error_code == PlanReach.Result.SUCCESS:
+            say("executing with the contact-aware controller")
+            er = client.run_action(
+                ExecuteTrajectory, "/contact_aware_controller/execute_trajectory",
+                ExecuteTrajectory.Goal(trajectory=traj, force_limit=float(a.force_limit)),
+                summary["plan"]["duration"] * 20 + 300,
+                lambda f: say(f"  executing: {100 * f.progress:5.1f} %, tracking error {f.tracking_error:.4f} rad, "
+                              f"max contact force {f.max_contact_force:.2f} N"))
+            summary["execution"] = {"error_code": int(er.error_code), "message": er.message,
+                                    "final_joint_error": er.final_error,
+                                    "controller_max_contact_force": er.max_contact_force, "duration": er.duration}
+            say(f"execution: {er.message or er.error_code} after {er.duration:.1f} s, final joint error "
+                f"{er.final_error:.4f} rad")
+            time.sleep(1.0)  # let the last states reach the monitor and the recorder
+    except Interrupted:
+        summary["interrupted"] = True
+        say("interrupted: cancelling and stopping every process")
+    except (TimeoutError, RuntimeError) as e:
+        summary["error"] = str(e)
+        say(f"failed: {e}")
+    finally:
+        if client is not None:
+            with client.lock:
+                summary["peak_forces"] = dict(sorted(client.peaks.items()))
+            if client.pose is not None:
+                summary["final_position"] = client.pose.tolist()
+                summary["final_error"] = float(np.linalg.norm(client.pose - scene.goal.position))
+        stop_stack(procs)  # the simulator first, the recorder last: the bag holds the whole run
+        if client is not None:
+            client.close()
+    for p in procs:
+        line = next((l for l in p.output.splitlines() if "summary:" in l or "[mcap_recorder] wrote" in l), "")
+        if line:
+            say(f"{p.name}: {line.split('] ', 1)[-1][:300]}")
+    summary["wall_time"] = time.monotonic() - t0
+    peak = max(summary.get("peak_forces", {}).values(), default=0.0)
+    summary["peak_force"] = peak
+    summary["success"] = bool(
+        not summary["interrupted"] and summary.get("plan", {}).get("error_code") == 0
+        and summary.get("execution", {}).get("error_code") == 0
+        and summary.get("final_error", math.inf) < GOAL_TOLERANCE_M and peak <= FORCE_TOLERANCE * a.force_limit)
+    if not a.no_report and (run_dir / "run.mcap").exists():
+        from .report import make_report
+
+        try:
+            rep = make_report(run_dir / "run.mcap", run_dir / "report", scene=a.scene)
+            summary["report"] = {"dir": str(run_dir / "report"), "files": rep["files"],
+                                 "bag_peak_force": rep["peak_force"], "bag_final_error": rep.get("final_error")}
+            say(f"report: {len(rep['files'])} files in {run_dir / 'report'}")
+        except Exception as e:  # noqa: BLE001 - the run's summary must still be written
+            summary["report"] = {"error": repr(e)}
+            say(f"report failed: {e!r}")
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    plan = summary.get("plan", {})
+    say("summary: " + ", ".join([
+        f"success {summary['success']}",
+        f"plan {plan.get('message', 'none')} ({plan.get('planning_time', 0.0):.2f} s, mode {plan.get('mode', '-')})",
+        f"execution {summary.get('execution', {}).get('message', 'none')}",
+        f"peak contact force {peak:.2f} N against f_max {a.force_limit:.1f} N",
+        f"final end-effector error {1000 * summary.get('final_error', math.nan):.1f} mm",
+        f"wall time {summary['wall_time']:.0f} s"]))
+    for k, f in summary.get("peak_forces", {}).items():
+        say(f"  peak {k}: {f:.2f} N")
+    say(f"bag {summary['bag']}; summary {run_dir / 'summary.json'}")
+    return 0 if summary["success"] else (130 if summary["interrupted"] else 1)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--duration", type=float, default=0.0, help="wall seconds to run (0 = until Ctrl-C)")
-    ap.add_argument("--mode", default="realtime", choices=["realtime", "lockstep"])
+    ap.add_argument("--mode", default="lockstep", choices=["lockstep", "realtime"],
+                    help="simulator timing (lockstep: reproducible on any machine)")
     ap.add_argument("--scene", default="stowing")
-    ap.add_argument("--out", default="runs", help="output directory for the run")
+    ap.add_argument("--plan-mode", default="below", choices=sorted(PLAN_MODES),
+                    help="which side of the bands the arm goes (any: the cheaper of the feasible modes)")
+    ap.add_argument("--force-limit", type=float, default=15.0, help="f_max, N")
+    ap.add_argument("--seed", type=int, default=0, help="planner seed")
+    ap.add_argument("--time-limit", type=float, default=30.0, help="planning time limit, s")
+    ap.add_argument("--collision-margin", type=float, default=0.03,
+                    help="planner clearance to the nominal cabinet, m (covers its pose error)")
+    ap.add_argument("--velocity-scale", type=float, default=0.2, help="fraction of the joint velocity limits")
+    ap.add_argument("--frame-period", type=float, default=1.0, help="simulated s between rendered frames")
+    ap.add_argument("--out", default="runs", help="parent directory of the run directories")
+    ap.add_argument("--run-dir", default=None, help="exact run directory (default: OUT/<date-time>)")
+    ap.add_argument("--no-report", action="store_true")
     a = ap.parse_args(argv)
-
-    run_dir = Path(a.out) / datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    params = {"scene": a.scene, "mode": a.mode, "render_png": str(run_dir / "scene.png"),
-              "lockstep_wait_first_command": False, "lockstep_timeout": 0.001}
-    print(f"[demo] run directory {run_dir}; starting the simulator ({a.mode}, scene {a.scene})", flush=True)
-    monitor = Monitor()
-    sim = NodeProcess("franka_sim_bridge.sim_bridge_node", params, log_path=run_dir / "sim.log")
+    if not (a.force_limit > 0 and math.isfinite(a.force_limit)):
+        ap.error("--force-limit must be a positive number")
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    t0 = time.monotonic()
-    last = dict(monitor.counts)
-    try:
-        while not stop.is_set() and sim.alive():
-            stop.wait(1.0)
-            if a.duration and time.monotonic() - t0 >= a.duration:
-                break
-            now = dict(monitor.counts)
-            rates = ", ".join(f"{t.rsplit('/', 1)[-1]} {now[t] - last[t]}/s" for t, _, _ in TOPICS if now[t])
-            last = now
-            pose = monitor.latest.get("/franka_robot_state_broadcaster/current_pose")
-            js = monitor.latest.get("/franka/joint_states")
-            cs = monitor.latest.get("/sim/contacts")
-            line = f"[demo] t={time.monotonic() - t0:5.1f}s  received: {rates or 'nothing yet'}"
-            if pose is not None:
-                p = pose.pose.position
-                line += f"  ee=({p.x:.3f}, {p.y:.3f}, {p.z:.3f})"
-            if js is not None:
-                line += f"  q=[{', '.join(f'{v:.2f}' for v in js.position)}]"
-            if cs is not None:
-                line += f"  contacts={len(cs.contacts)}"
-            print(line, flush=True)
-    finally:
-        sim.stop()
-        monitor.close()
-    total = sum(monitor.counts.values())
-    print("[demo] simulator:", next((l.split("summary: ", 1)[1] for l in sim.output.splitlines()
-                                     if "summary: " in l), "no summary (see sim.log)"))
-    print(f"[demo] received {total} messages: " + ", ".join(f"{t} {n}" for t, n in monitor.counts.items()))
-    print(f"[demo] peak ground-truth contact force {monitor.max_force:.2f} N; "
-          f"scene frame: {run_dir / 'scene.png' if (run_dir / 'scene.png').exists() else 'not rendered'}")
-    return 0 if sim.proc.returncode in (0, -signal.SIGINT) else 1
+    return run(a, stop)
 
 
 if __name__ == "__main__":

@@ -72,6 +72,9 @@ class Recorder(Node):
                 continue
             if topic in ("/rosout", "/parameter_events") and topic not in self.topics:
                 continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue  # no publisher yet (maybe only our own subscription): QoS unknown
             datatype = normalize(types[0])
             try:
                 cls = message_class(datatype)
@@ -82,7 +85,6 @@ class Recorder(Node):
                 self.get_logger().warning(f"cannot record {topic} ({datatype}): {e}")
                 self.subs[topic] = None
                 continue
-            infos = self.get_publishers_info_by_topic(topic)
             best_effort = any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos)
             latched = infos and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
             qos = QoSProfile(depth=1000,

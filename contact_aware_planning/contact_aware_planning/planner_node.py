@@ -4,7 +4,8 @@ Plans from the current /franka/joint_states (read when the goal arrives) to an e
 a joint goal, in a mode (ANY, NO_CONTACT, ABOVE, BELOW), within a time limit, for a seed;
 publishes feedback while planning, honours cancel, and answers with a time-parameterised
 trajectory or a clear error code. /contact_aware_planner/markers shows the band model along the
-planned path and the end-effector path.
+planned path and the end-effector path; /contact_aware_planner/planned_trajectory (latched)
+repeats the last successful plan's trajectory for recorders and viewers.
 """
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse  # noqa: E40
 from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
 from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
@@ -59,6 +61,9 @@ class PlannerNode(Node):
         cb = ReentrantCallbackGroup()
         self._cb = cb
         self.pub_markers = self.create_publisher(MarkerArray, ri.PLANNER_MARKERS, 1)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_trajectory = self.create_publisher(JointTrajectory, ri.PLANNED_TRAJECTORY, latched)
         self.action = ActionServer(self, PlanReach, ri.PLAN_REACH, execute_callback=self._execute,
                                    goal_callback=lambda g: GoalResponse.ACCEPT,
                                    cancel_callback=lambda g: CancelResponse.ACCEPT, callback_group=cb)
@@ -118,6 +123,8 @@ class PlannerNode(Node):
                 jt.points.append(JointTrajectoryPoint(positions=q.tolist(), velocities=v.tolist(),
                                                       time_from_start=Duration(sec=sec, nanosec=int((t - sec) * 1e9))))
             out.trajectory = jt
+            jt.header.stamp = self.get_clock().now().to_msg()
+            self.pub_trajectory.publish(jt)
             self._publish_markers(res)
             handle.succeed()
         elif res.code == R.CANCELED:

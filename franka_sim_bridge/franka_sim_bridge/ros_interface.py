@@ -13,12 +13,14 @@ CURRENT_POSE = "/franka_robot_state_broadcaster/current_pose"
 COMMANDS = "/joint_impedance_controller/commands"
 CLOCK = "/clock"
 SIM_CONTACTS = "/sim/contacts"
+SIM_BANDS = "/sim/bands"
 CONTACTS_MEASURED = "/contacts/measured"
 CONTACTS_ESTIMATED = "/contacts/estimated"
 CONTROLLER_STATUS = "/contact_aware_controller/status"
 EXECUTE_TRAJECTORY = "/contact_aware_controller/execute_trajectory"
 PLAN_REACH = "/contact_aware_planner/plan_reach"
 PLANNER_MARKERS = "/contact_aware_planner/markers"
+PLANNED_TRAJECTORY = "/contact_aware_planner/planned_trajectory"  # last successful plan, latched
 
 # Publishers of the robot (as the real driver): reliable, a short queue.
 STATE_PUB_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,

@@ -2,7 +2,10 @@
 
 Publishes (DESIGN.md section 3) ``/franka/joint_states`` every physics step, ``/joint_states``
 at ``viewer_rate``, external joint torques, external wrench and end-effector pose, the
-ground-truth ``/sim/contacts``, and ``/clock`` in lockstep mode. Subscribes to the
+ground-truth ``/sim/contacts`` (with the true normal stiffness of each contact: ``inf`` for the
+cabinet, the string model of ``FrankaSim.band_stiffness`` for a band), ``/sim/bands`` (length,
+rest length, L_max and tension of each band, at ``aux_rate``), and ``/clock`` in lockstep mode.
+With ``frames_dir`` it writes a rendered PNG every ``frame_period`` simulated seconds. Subscribes to the
 joint position command ``/joint_impedance_controller/commands`` (7 values, joint order); a
 malformed command is logged, counted and ignored (the last valid command is kept).
 
@@ -39,7 +42,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from contact_aware_msgs.msg import Contact, ContactArray  # noqa: E402
+from contact_aware_msgs.msg import BandArray, Contact, ContactArray  # noqa: E402
 
 from . import ros_interface as ri  # noqa: E402
 from .config import ConfigError, load_robot, load_scene  # noqa: E402
@@ -66,6 +69,8 @@ class SimBridgeNode(Node):
         p("contacts_rate", 1000.0)  # /sim/contacts and external torques
         p("duration", 0.0)          # simulated seconds, 0 = until shutdown
         p("render_png", "")         # write a rendered frame of the scene at start
+        p("frames_dir", "")         # write rendered frames of the run here ...
+        p("frame_period", 1.0)      # ... every this many simulated seconds
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
 
         scene_name = gp("scene")
@@ -99,6 +104,7 @@ class SimBridgeNode(Node):
         self.pub_wrench = self.create_publisher(WrenchStamped, ri.EXTERNAL_WRENCH, ri.BEST_EFFORT_PUB_QOS)
         self.pub_pose = self.create_publisher(PoseStamped, ri.CURRENT_POSE, ri.STATE_PUB_QOS)
         self.pub_contacts = self.create_publisher(ContactArray, ri.SIM_CONTACTS, ri.STATE_PUB_QOS)
+        self.pub_bands = self.create_publisher(BandArray, ri.SIM_BANDS, ri.STATE_PUB_QOS)
         self.pub_clock = (self.create_publisher(Clock, ri.CLOCK, ri.CLOCK_QOS)
                           if self.mode == "lockstep" else None)
         self.create_subscription(Float64MultiArray, ri.COMMANDS, self._on_command, ri.COMMAND_QOS)
@@ -117,6 +123,11 @@ class SimBridgeNode(Node):
         self._wall_start = None
         self.finished = threading.Event()
 
+        self.frames = None
+        if gp("frames_dir"):
+            from .render import FrameWriter
+
+            self.frames = FrameWriter(gp("frames_dir"), float(gp("frame_period")))
         png = gp("render_png")
         if png:
             from .render import render_png
@@ -190,8 +201,8 @@ class SimBridgeNode(Node):
                 m.position.x, m.position.y, m.position.z = (float(v) for v in c.position)
                 m.normal.x, m.normal.y, m.normal.z = (float(v) for v in c.normal)
                 m.force = float(c.force)
-                m.stiffness = float("nan")
-                m.stiffness_variance = float("nan")
+                m.stiffness = float(c.stiffness)  # the simulator's truth
+                m.stiffness_variance = 0.0
                 ca.contacts.append(m)
             self.pub_contacts.publish(ca)
         if k % self.aux_every == 0:
@@ -208,11 +219,22 @@ class SimBridgeNode(Node):
             ws.wrench.force.x, ws.wrench.force.y, ws.wrench.force.z = (float(v) for v in w[:3])
             ws.wrench.torque.x, ws.wrench.torque.y, ws.wrench.torque.z = (float(v) for v in w[3:])
             self.pub_wrench.publish(ws)
+            if sim.scene is not None and sim.scene.bands:
+                self.pub_bands.publish(self._bands_msg(js.header))
         self.pub_js.publish(js)
         with self._cmd_lock:
             self._last_pub = time.perf_counter()
         if k % self.viewer_every == 0:
             self.pub_js_viewer.publish(js)
+
+    def _bands_msg(self, header):
+        bands = self.sim.scene.bands
+        msg = BandArray(header=header, names=[b.name for b in bands],
+                        rest_length=[float(b.rest_length) for b in bands],
+                        max_length=[float(b.max_length) for b in bands])
+        msg.length = [self.sim.band_length(b.name) for b in bands]
+        msg.tension = [max(0.0, b.stiffness * (L - b.rest_length)) for b, L in zip(bands, msg.length)]
+        return msg
 
     def _done(self):
         return self._stop.is_set() or (self.duration > 0 and self.sim.time >= self.duration - 1e-9)
@@ -229,6 +251,8 @@ class SimBridgeNode(Node):
                 self.get_logger().error(f"simulation loop failed: {e!r}")
         finally:
             self._wall_end = time.perf_counter()
+            if self.frames is not None:
+                self.frames.close()
             self.finished.set()
 
     def _run_lockstep(self):
@@ -246,6 +270,14 @@ class SimBridgeNode(Node):
             self.sim.step()
             self.steps += 1
             self._publish()
+            self._write_frame()
+
+    def _write_frame(self):
+        if self.frames is not None:
+            self.frames.maybe_write(self.sim)
+            if self.frames.error:
+                self.get_logger().warning(self.frames.error)
+                self.frames = None
 
     def _run_realtime(self):
         dt = self.dt
@@ -267,6 +299,7 @@ class SimBridgeNode(Node):
             self.sim.step()
             self.steps += 1
             self._publish()
+            self._write_frame()
             if time.perf_counter() > next_t + dt:
                 self.late_steps += 1
                 if time.perf_counter() > next_t + 20 * dt:  # fell far behind: resynchronise

@@ -35,6 +35,7 @@ class SimContact:
     position: np.ndarray  # on the robot surface, world (= base) frame
     normal: np.ndarray    # unit, direction of the force on the robot
     force: float          # N, >= 0
+    stiffness: float = float("inf")  # N/m along the normal: inf for the cabinet, see band_stiffness
 
 
 class FrankaSim:
@@ -57,6 +58,7 @@ class FrankaSim:
         self.accepted_commands = 0
         self.unstable_steps = 0
         self._jac = np.zeros((6, self.model.nv))
+        self._bands = {b.name: b for b in (scene.bands if scene else [])}
         self._cforce = np.zeros(6)
         self.reset(robot.home if q_init is None else q_init)
 
@@ -206,7 +208,43 @@ class FrankaSim:
                 continue
             out.append(SimContact(link, obj, pw / w, fv / fn, fn))
         out.sort(key=lambda c: (c.link, c.object))
+        for c in out:
+            if c.object in self._bands:
+                c.stiffness = self.band_stiffness(c, [o for o in out if o.object == c.object])
         return out
+
+    def band_stiffness(self, contact: SimContact, on_band: list[SimContact]) -> float:
+        """True normal stiffness of a band at one of its contacts (string model of the flex).
+
+        The band runs from anchor to anchor through its contact points, ordered along the anchor
+        line. With the tension ``T = k (L - L0)`` of the simulated flex (``L`` its current
+        length) and unit vectors ``u1, u2`` from the contact to its two neighbours at distances
+        ``l1, l2``, moving the contact point by ``dx`` changes the force on the robot by
+        ``-K dx`` with ``K = k g g^T + T ((I - u1 u1^T) / l1 + (I - u2 u2^T) / l2)``,
+        ``g = u1 + u2``; the result is ``n^T K n`` along the contact normal ``n``.
+        """
+        band = self._bands[contact.object]
+        v = self.band_vertices(band.name)
+        a, b = v[0], v[-1]
+        axis = (b - a) / np.linalg.norm(b - a)
+        pts = sorted((float((o.position - a) @ axis), id(o), o.position) for o in on_band)
+        chain = [a] + [p for _, _, p in pts] + [b]
+        i = 1 + [k for k, (_, oid, _) in enumerate(pts) if oid == id(contact)][0]
+        p = chain[i]
+        tension = max(0.0, band.stiffness * (self.band_length(band.name) - band.rest_length))
+        K = np.zeros((3, 3))
+        g = np.zeros(3)
+        for nb in (chain[i - 1], chain[i + 1]):
+            d = nb - p
+            dist = float(np.linalg.norm(d))
+            if dist < 1e-6:
+                continue
+            u = d / dist
+            g += u
+            K += tension * (np.eye(3) - np.outer(u, u)) / dist
+        K += band.stiffness * np.outer(g, g)
+        n = contact.normal
+        return float(n @ K @ n)
 
     def band_length(self, name: str) -> float:
         v = self.sm.band_vertices(self.data, name)

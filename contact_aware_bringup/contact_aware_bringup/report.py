@@ -1,0 +1,302 @@
+"""Run report: turns a bag of a run into figures and a short text summary (ROS-free).
+
+    python -m contact_aware_bringup.report RUN.mcap [--out DIR] [--scene stowing]
+
+Writes into ``DIR`` (default: ``report/`` next to the bag):
+
+* ``forces.png``: ground-truth force of every contact (link / object) over time, with f_max
+  and 1.1 f_max;
+* ``tracking.png``: the controller's tracking error ||q_ref - q||;
+* ``stiffness.png``: the estimator's stiffness per object with its 2-sigma band, against the
+  simulator's true normal stiffness of the same object's strongest contact;
+* ``bands.png``: length of each band against its rest length and L_max;
+* ``joints.png``: planned and executed joint paths, aligned at the start of tracking;
+* ``frames.png``: a strip of the rendered frames, if the run wrote any (``frames/``);
+* ``report.txt``: the figures in numbers.
+
+Time is the stamp of each message (simulation time in lockstep runs), from the first message.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from .bag import messages
+
+TOPICS = {
+    "contacts": "/sim/contacts",
+    "estimated": "/contacts/estimated",
+    "status": "/contact_aware_controller/status",
+    "bands": "/sim/bands",
+    "planned": "/contact_aware_planner/planned_trajectory",
+    "pose": "/franka_robot_state_broadcaster/current_pose",
+}
+TRACKING = 1  # ControllerStatus.MODE_TRACKING
+
+
+def _t(header) -> float:
+    return header.stamp.sec + 1e-9 * header.stamp.nanosec
+
+
+class RunData:
+    """The series of one run, read from its bag."""
+
+    def __init__(self, bag):
+        self.forces = defaultdict(list)        # "link/object" -> [(t, f)]
+        self.truth_k = defaultdict(list)       # object -> [(t, k of its strongest contact)]
+        self.est_k = defaultdict(list)         # object -> [(t, k, variance)]
+        self.status = []                       # (t, mode, tracking_error, q, q_ref, force_limit)
+        self.bands = defaultdict(list)         # name -> [(t, length)]
+        self.band_limits = {}                  # name -> (rest_length, max_length)
+        self.planned = None                    # (times, positions)
+        self.pose = []                         # (t, xyz)
+        self.counts = defaultdict(int)
+        want = set(TOPICS.values())
+        for m in messages(bag, topics=want):
+            self.counts[m.topic] += 1
+            msg = m.message
+            if m.topic == TOPICS["planned"]:
+                times = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points]
+                self.planned = (np.array(times), np.array([list(p.positions) for p in msg.points]))
+                continue
+            t = _t(msg.header)
+            if m.topic == TOPICS["contacts"]:
+                strongest = {}
+                for c in msg.contacts:
+                    self.forces[f"{c.link}/{c.object}"].append((t, c.force))
+                    if c.object.startswith("band") and c.force > strongest.get(c.object, (0, 0))[0]:
+                        strongest[c.object] = (c.force, c.stiffness)
+                for obj, (_, k) in strongest.items():
+                    self.truth_k[obj].append((t, k))
+            elif m.topic == TOPICS["estimated"]:
+                seen = {}
+                for c in msg.contacts:
+                    if c.object.startswith("band") and c.force > seen.get(c.object, (-1, 0, 0))[0]:
+                        seen[c.object] = (c.force, c.stiffness, c.stiffness_variance)
+                for obj, (_, k, var) in seen.items():
+                    self.est_k[obj].append((t, k, var))
+            elif m.topic == TOPICS["status"]:
+                self.status.append((t, msg.mode, msg.tracking_error, np.array(msg.q), np.array(msg.q_ref),
+                                    msg.force_limit))
+            elif m.topic == TOPICS["bands"]:
+                for name, length, rest, lmax in zip(msg.names, msg.length, msg.rest_length, msg.max_length):
+                    self.bands[name].append((t, length))
+                    self.band_limits[name] = (rest, lmax)
+            elif m.topic == TOPICS["pose"]:
+                p = msg.pose.position
+                self.pose.append((t, np.array([p.x, p.y, p.z])))
+        stamps = [s[0] for s in self.status] + [p[0] for p in self.pose]
+        self.t0 = min(stamps) if stamps else 0.0
+        self.f_max = next((s[5] for s in reversed(self.status) if s[5] > 0), math.nan)
+        tracking = [s[0] for s in self.status if s[1] == TRACKING]
+        self.t_exec = tracking[0] if tracking else None
+
+    def peak_force(self) -> float:
+        return max((f for series in self.forces.values() for _, f in series), default=0.0)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path, files):
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    files.append(str(path))
+
+
+def plot_forces(d: RunData, path, files):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for key, s in sorted(d.forces.items()):
+        a = np.array(s)
+        ax.plot(a[:, 0] - d.t0, a[:, 1], ".", ms=1.5, label=key)
+    if math.isfinite(d.f_max):
+        ax.axhline(d.f_max, color="r", lw=1.2, label=f"f_max {d.f_max:.1f} N")
+        ax.axhline(1.1 * d.f_max, color="r", lw=0.8, ls="--", label="1.1 f_max")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("contact force (N)")
+    ax.set_title("Ground-truth contact forces per contact")
+    ax.legend(fontsize=7, markerscale=6, ncol=2)
+    _save(fig, path, files)
+
+
+def plot_tracking(d: RunData, path, files):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    if d.status:
+        t = np.array([s[0] for s in d.status]) - d.t0
+        ax.plot(t, [s[2] for s in d.status], lw=1)
+        tracking = np.array([s[1] == TRACKING for s in d.status])
+        ax.fill_between(t, 0, 1, where=tracking, transform=ax.get_xaxis_transform(), alpha=0.1,
+                        label="executing a trajectory")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("||q_ref - q|| (rad)")
+    ax.set_title("Controller tracking error")
+    _save(fig, path, files)
+
+
+def plot_stiffness(d: RunData, path, files):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for i, obj in enumerate(sorted(set(d.est_k) | set(d.truth_k))):
+        color = f"C{i}"
+        if d.est_k.get(obj):
+            a = np.array(d.est_k[obj], float)
+            t, k, sd = a[:, 0] - d.t0, a[:, 1], np.sqrt(np.maximum(a[:, 2], 0.0))
+            ax.plot(t, k, ".", ms=2, color=color, label=f"{obj} estimate")
+            ax.fill_between(t, np.maximum(k - 2 * sd, 1.0), k + 2 * sd, color=color, alpha=0.15, lw=0)
+        if d.truth_k.get(obj):
+            a = np.array(d.truth_k[obj], float)
+            ax.plot(a[:, 0] - d.t0, a[:, 1], "-", lw=1, color=color, alpha=0.7, label=f"{obj} simulator truth")
+    ax.set_yscale("log")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("normal stiffness (N/m)")
+    ax.set_title("Stiffness estimates (2-sigma band) against the simulator's truth")
+    ax.legend(fontsize=7, markerscale=4)
+    _save(fig, path, files)
+
+
+def plot_bands(d: RunData, path, files):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    for i, (name, s) in enumerate(sorted(d.bands.items())):
+        a = np.array(s)
+        rest, lmax = d.band_limits[name]
+        ax.plot(a[:, 0] - d.t0, a[:, 1], color=f"C{i}", label=f"{name} length")
+        ax.axhline(lmax, color=f"C{i}", ls="--", lw=0.8, label=f"{name} L_max")
+        ax.axhline(rest, color=f"C{i}", ls=":", lw=0.8, label=f"{name} rest length")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("band length (m)")
+    ax.set_title("Band stretch against L_max")
+    ax.legend(fontsize=7, ncol=3)
+    _save(fig, path, files)
+
+
+def plot_joints(d: RunData, path, files):
+    plt = _plt()
+    fig, axes = plt.subplots(7, 1, figsize=(9, 10), sharex=True)
+    t = np.array([s[0] for s in d.status]) - d.t0 if d.status else np.zeros(0)
+    q = np.array([s[3] for s in d.status if len(s[3]) == 7])
+    for j, ax in enumerate(axes):
+        if len(q) == len(t) and len(t):
+            ax.plot(t, q[:, j], lw=1, label="executed")
+        if d.planned is not None and d.t_exec is not None:
+            ax.plot(d.planned[0] + d.t_exec - d.t0, d.planned[1][:, j], "--", lw=1, label="planned")
+        ax.set_ylabel(f"q{j + 1}")
+    axes[0].legend(fontsize=7)
+    axes[0].set_title("Planned and executed joint paths (rad)")
+    axes[-1].set_xlabel("time (s)")
+    _save(fig, path, files)
+
+
+def plot_frames(frames_dir: Path, path, files, count=6):
+    frames = sorted(frames_dir.glob("frame_*.png")) if frames_dir.is_dir() else []
+    if not frames:
+        return
+    from PIL import Image
+
+    pick = [frames[i] for i in np.unique(np.linspace(0, len(frames) - 1, min(count, len(frames))).round().astype(int))]
+    imgs = [Image.open(f).convert("RGB") for f in pick]
+    w, h = imgs[0].size
+    cols = min(3, len(imgs))
+    rows = math.ceil(len(imgs) / cols)
+    sheet = Image.new("RGB", (cols * w, rows * h), "white")
+    for i, im in enumerate(imgs):
+        sheet.paste(im, ((i % cols) * w, (i // cols) * h))
+    sheet.save(path)
+    files.append(str(path))
+
+
+def text_summary(d: RunData, scene=None) -> tuple[str, dict]:
+    out = {"peak_force": d.peak_force(), "f_max": d.f_max, "messages": dict(d.counts)}
+    lines = [f"messages read: {sum(d.counts.values())} ("
+             + ", ".join(f"{t} {n}" for t, n in sorted(d.counts.items())) + ")"]
+    if d.status:
+        lines.append(f"duration: {d.status[-1][0] - d.t0:.2f} s; execution started at "
+                     + (f"{d.t_exec - d.t0:.2f} s" if d.t_exec is not None else "- (no trajectory executed)"))
+    lines.append(f"f_max {d.f_max:.2f} N; peak contact force {out['peak_force']:.2f} N "
+                 f"({out['peak_force'] / d.f_max:.2f} f_max)" if math.isfinite(d.f_max) else
+                 f"peak contact force {out['peak_force']:.2f} N")
+    for key, s in sorted(d.forces.items()):
+        a = np.array(s)
+        above = int(np.sum(a[:, 1] > d.f_max)) if math.isfinite(d.f_max) else 0
+        lines.append(f"  {key}: peak {a[:, 1].max():.2f} N, {len(a)} samples, {above} above f_max")
+    if d.status:
+        err = np.array([s[2] for s in d.status if s[1] == TRACKING] or [math.nan])
+        lines.append(f"tracking error while executing: median {np.median(err):.4f} rad, max {np.max(err):.4f} rad")
+    for obj in sorted(d.est_k):
+        t, k, var = d.est_k[obj][-1]
+        truth = d.truth_k[obj][-1][1] if d.truth_k.get(obj) else math.nan
+        lines.append(f"stiffness {obj}: last estimate {k:.1f} N/m (sd {math.sqrt(max(var, 0)):.1f}), "
+                     f"simulator truth {truth:.1f} N/m")
+        out.setdefault("stiffness", {})[obj] = {"estimate": k, "variance": var, "truth": truth}
+    for name, s in sorted(d.bands.items()):
+        lmax = d.band_limits[name][1]
+        peak = max(length for _, length in s)
+        lines.append(f"band {name}: longest {peak:.3f} m of L_max {lmax:.3f} m ({peak / lmax:.3f})")
+        out.setdefault("band_stretch", {})[name] = peak / lmax
+    if d.planned is not None:
+        lines.append(f"planned trajectory: {len(d.planned[0])} points over {d.planned[0][-1]:.2f} s")
+    if d.pose:
+        final = d.pose[-1][1]
+        out["final_position"] = final.tolist()
+        line = f"final end-effector position {np.round(final, 4).tolist()}"
+        if scene is not None:
+            out["final_error"] = float(np.linalg.norm(final - scene.goal.position))
+            line += f", {1000 * out['final_error']:.1f} mm from the goal {np.round(scene.goal.position, 4).tolist()}"
+        lines.append(line)
+    return "\n".join(lines) + "\n", out
+
+
+def make_report(bag, out_dir, scene: str | None = "stowing") -> dict:
+    """Writes the report of ``bag`` into ``out_dir``; returns its numbers and ``files``."""
+    from franka_sim_bridge.config import load_scene
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    d = RunData(bag)
+    files: list[str] = []
+    plot_forces(d, out_dir / "forces.png", files)
+    plot_tracking(d, out_dir / "tracking.png", files)
+    plot_stiffness(d, out_dir / "stiffness.png", files)
+    plot_bands(d, out_dir / "bands.png", files)
+    plot_joints(d, out_dir / "joints.png", files)
+    plot_frames(out_dir / "frames", out_dir / "frames.png", files)
+    text, numbers = text_summary(d, load_scene(scene) if scene else None)
+    (out_dir / "report.txt").write_text(text)
+    files.append(str(out_dir / "report.txt"))
+    numbers["files"] = files
+    numbers["text"] = text
+    return numbers
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("bag")
+    ap.add_argument("--out", default=None, help="output directory (default: report/ next to the bag)")
+    ap.add_argument("--scene", default="stowing", help="scene of the run, for the goal ('' for none)")
+    a = ap.parse_args(argv)
+    bag = Path(a.bag)
+    if not bag.is_file():
+        ap.error(f"no such bag: {bag}")
+    rep = make_report(bag, a.out or bag.parent / "report", scene=a.scene or None)
+    print(rep["text"], end="")
+    print("wrote " + ", ".join(rep["files"]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

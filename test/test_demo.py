@@ -1,0 +1,124 @@
+"""The main job end to end: the stowing demo in lockstep, its bag, its report, and Ctrl-C."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from contact_aware_bringup import bag
+from contact_aware_bringup.processes import ros_env
+from franka_sim_bridge.config import load_scene
+
+
+def _demo(run_dir, *args, tag=None):
+    env = ros_env({"DEMO_TEST_TAG": tag} if tag else None)
+    return subprocess.Popen([sys.executable, "-m", "contact_aware_bringup.demo", "--run-dir", str(run_dir), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+                            start_new_session=True)
+
+
+def _processes_with(tag) -> list[int]:
+    found = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            if f"DEMO_TEST_TAG={tag}".encode() in (d / "environ").read_bytes():
+                found.append(int(d.name))
+        except OSError:
+            continue
+    return found
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("demo") / "run"
+    p = _demo(run_dir)
+    try:
+        out, _ = p.communicate(timeout=1200)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    (run_dir.parent / "demo.out").write_text(out)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    return p.returncode, out, run_dir, summary
+
+
+def test_demo_reaches_the_goal_with_bounded_contact_forces(demo_run):
+    rc, out, run_dir, s = demo_run
+    assert rc == 0, out[-3000:]
+    assert s["success"] and s["plan"]["error_code"] == 0 and s["execution"]["error_code"] == 0
+    assert s["final_error"] < 0.01, s["final_error"]
+    assert s["peak_force"] <= 1.1 * s["force_limit"], s["peak_forces"]
+    # the path goes through the bands: there was contact to bound
+    assert s["peak_force"] > 1.0 and any("band" in k for k in s["peak_forces"])
+    assert "summary: success True" in out
+
+
+def test_demo_bag_and_report_exist_and_match_the_summary(demo_run):
+    _, out, run_dir, s = demo_run
+    path = run_dir / "run.mcap"
+    assert path.is_file()
+    counts = bag.summary(path)["topics"]
+    for topic in ("/franka/joint_states", "/sim/contacts", "/contacts/estimated", "/contact_aware_controller/status",
+                  "/joint_impedance_controller/commands", "/sim/bands", "/clock",
+                  "/contact_aware_planner/planned_trajectory"):
+        assert counts.get(topic, {}).get("count", 0) > 0, (topic, counts)
+    # the summary's figures, recomputed from the bag independently of the report
+    peak, last_pose, planned = 0.0, None, None
+    for m in bag.messages(path, topics={"/sim/contacts", "/franka_robot_state_broadcaster/current_pose",
+                                        "/contact_aware_planner/planned_trajectory"}):
+        if m.topic == "/sim/contacts":
+            peak = max([peak] + [c.force for c in m.message.contacts])
+        elif m.topic == "/contact_aware_planner/planned_trajectory":
+            planned = m.message
+        else:
+            p = m.message.pose.position
+            last_pose = np.array([p.x, p.y, p.z])
+    assert abs(peak - s["peak_force"]) <= 0.02 * s["force_limit"], (peak, s["peak_force"])
+    assert np.linalg.norm(last_pose - np.array(s["final_position"])) < 0.002
+    goal = load_scene(s["scene"]).goal.position
+    assert abs(np.linalg.norm(last_pose - goal) - s["final_error"]) < 0.002
+    assert len(planned.points) == s["plan"]["points"]
+    rep = run_dir / "report"
+    for name in ("forces.png", "tracking.png", "stiffness.png", "bands.png", "joints.png", "report.txt"):
+        assert (rep / name).is_file() and (rep / name).stat().st_size > 200, name
+    assert abs(s["report"]["bag_peak_force"] - peak) < 1e-9
+    text = (rep / "report.txt").read_text()
+    assert f"peak contact force {peak:.2f} N" in text
+
+
+def test_ctrl_c_on_the_demo_leaves_no_process(tmp_path):
+    tag = uuid.uuid4().hex
+    p = _demo(tmp_path / "run", "--no-report", tag=tag)
+    lines = []
+    try:
+        end = time.monotonic() + 300
+        for line in p.stdout:  # wait until every node is up and the planner works
+            lines.append(line)
+            if "planning to" in line or time.monotonic() > end:
+                break
+        assert any("planning to" in l for l in lines), "".join(lines)
+        assert len(_processes_with(tag)) >= 6  # demo, recorder, planner, estimator, controller, sim
+        os.kill(p.pid, signal.SIGINT)
+        rest, _ = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    time.sleep(0.5)
+    assert _processes_with(tag) == [], "processes left behind"
+    assert p.returncode == 130, rest[-2000:]
+    assert "interrupted" in rest
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert s["interrupted"] and not s["success"]
+    assert (tmp_path / "run" / "run.mcap").is_file()
