@@ -10,6 +10,7 @@ from franka_sim_bridge.simulator import CommandError, FrankaSim, make_sim
 HERE = Path(__file__).parent
 BAND_PUSH = str(HERE / "scenes" / "band_front.yaml")
 CABINET_LOW = str(HERE.parents[1] / "test" / "scenes" / "cabinet_low.yaml")
+BAND_SWEEP = str(HERE.parents[1] / "test" / "scenes" / "band_push.yaml")
 
 
 def ramp(sim, a, b, steps, hold=0):
@@ -84,6 +85,26 @@ def test_band_push_force_matches_stretched_band_and_external_torques():
     assert np.linalg.norm(sim.ee_jacobian().T @ w - tau_ext) < 0.1 * np.linalg.norm(tau_ext) + 1e-6
 
 
+def _settled_band_sweep(q1):
+    """Joint 1 swept to ``q1``: the forearm presses sideways into the band of band_push.yaml."""
+    sim = FrankaSim(load_robot("panda"), load_scene(BAND_SWEEP))
+    a = sim.robot.home.copy()
+    b = a.copy()
+    b[0] = q1
+    ramp(sim, a, b, int(q1 / 0.25 * 1000), 500)
+    return sim, max(sim.contacts(), key=lambda c: c.force)
+
+
+def test_reported_band_stiffness_matches_finite_difference_of_the_simulated_force():
+    (sim_a, ca), (sim_b, cb) = _settled_band_sweep(0.55), _settled_band_sweep(0.57)
+    assert ca.link == cb.link and ca.object == "band"
+    # normal displacement of the contact point and the change of the normal force
+    dx = float(ca.normal @ (sim_a.link_jacobian(ca.link, ca.position) @ (sim_b.q - sim_a.q)))
+    k_fd = -(cb.force - ca.force) / dx
+    assert k_fd > 0
+    assert abs(ca.stiffness - k_fd) < 0.2 * k_fd, (ca.stiffness, k_fd)
+
+
 def test_rigid_contact_with_cabinet_stops_link_and_force_rises():
     sim = make_sim(scene_name=CABINET_LOW)
     a = sim.robot.home.copy()
@@ -101,6 +122,7 @@ def test_rigid_contact_with_cabinet_stops_link_and_force_rises():
             pen = min(sim.data.contact[i].dist for i in range(sim.data.ncon))
             assert pen > -2e-3
     assert forces[1] > 1.2 * forces[0]
+    assert all(c.stiffness == float("inf") for c in sim.contacts() if c.object.startswith("cabinet/"))
     # the arm is held back: far from its command
     assert np.abs(sim.q - b).max() > 0.05
     assert not sim.unstable
