@@ -12,6 +12,10 @@
   <exec_depend>franka_sim_bridge</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
+  <exec_depend>contact_aware_control</exec_depend>
+  <exec_depend>contact_aware_planning</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

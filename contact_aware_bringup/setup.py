@@ -23,6 +23,9 @@ setup(
         "console_scripts": [
             "record = contact_aware_bringup.record:main",
             "play = contact_aware_bringup.play:main",
+            "demo = contact_aware_bringup.demo:main",
+            "report = contact_aware_bringup.report:main",
+            "control_stack = contact_aware_bringup.control_stack:main",
         ],
     },
 )
