@@ -122,3 +122,12 @@ def test_ctrl_c_on_the_demo_leaves_no_process(tmp_path):
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["interrupted"] and not s["success"]
     assert (tmp_path / "run" / "run.mcap").is_file()
+
+
+def test_report_of_a_file_that_is_no_bag_is_a_clear_error(tmp_path):
+    bad = tmp_path / "notes.mcap"
+    bad.write_text("this is not an MCAP file\n")
+    r = subprocess.run([sys.executable, "-m", "contact_aware_bringup.report", str(bad)],
+                       capture_output=True, text=True, env=ros_env())
+    assert r.returncode == 2 and "holds no message" in r.stderr
+    assert not (tmp_path / "report").exists()

@@ -265,9 +265,12 @@ def make_report(bag, out_dir, scene: str | None = "stowing") -> dict:
     """Writes the report of ``bag`` into ``out_dir``; returns its numbers and ``files``."""
     from franka_sim_bridge.config import load_scene
 
+    d = RunData(bag)
+    if not d.counts:
+        raise ValueError(f"{bag} holds no message of a run's topics ({', '.join(TOPICS.values())}): "
+                         "not an MCAP bag of this project, or empty")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    d = RunData(bag)
     files: list[str] = []
     plot_forces(d, out_dir / "forces.png", files)
     plot_tracking(d, out_dir / "tracking.png", files)
@@ -292,7 +295,11 @@ def main(argv=None):
     bag = Path(a.bag)
     if not bag.is_file():
         ap.error(f"no such bag: {bag}")
-    rep = make_report(bag, a.out or bag.parent / "report", scene=a.scene or None)
+    try:
+        rep = make_report(bag, a.out or bag.parent / "report", scene=a.scene or None)
+    except ValueError as e:
+        print(f"report: {e}", file=sys.stderr)
+        return 2
     print(rep["text"], end="")
     print("wrote " + ", ".join(rep["files"]))
     return 0
