@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 
 
-def _camera(azimuth=35.0, elevation=-25.0, distance=1.9, lookat=(0.45, 0.0, 0.55)):
+def _camera(azimuth=-40.0, elevation=-22.0, distance=2.1, lookat=(0.35, 0.0, 0.5)):
     cam = mujoco.MjvCamera()
     cam.azimuth, cam.elevation, cam.distance = azimuth, elevation, distance
     cam.lookat[:] = lookat
