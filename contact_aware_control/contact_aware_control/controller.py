@@ -29,6 +29,7 @@ class ContactInput:
     object: str = ""
 
 
+FEEDFORWARD_WINDOW = 0.05  # s, the reference velocity's forward difference
 MIN_COMPLIANCE = 1e-5  # m/N: "rigid" is 100 kN/m, which keeps several rigid contacts well posed
 
 
@@ -55,9 +56,18 @@ class TickOutput:
 
 class ControllerCore:
     def __init__(self, robot: RobotConfig, *, law="qp", rate=1000.0, velocity_scale=1.0,
-                 f_max=10.0, force_margin=0.05, eps=1e-4, bias_rate=0.01,
+                 f_max=10.0, force_margin=0.05, eps=1e-4, bias_rate=0.01, velocity_feedforward=True,
                  model: RobotModel | None = None, **law_kw):
         self.robot = robot
+        # The robot's joint impedance tau = Kq (q_cmd - q) - Dq dq lags a reference moving at
+        # dq_ref by Kq^-1 Dq dq_ref (0.08 s x speed on the shoulder, 0.3 s on the wrist of a
+        # Panda). The command aims ahead by that much, so the arm follows the planned path, not
+        # a path distorted by the joints' different lags. The reference velocity is a forward
+        # difference over FEEDFORWARD_WINDOW: the aim changes over that time before a waypoint,
+        # and is back on the goal when the reference stops (a central or backward difference
+        # would still aim past the goal after the end, and the arm would overshoot it).
+        self.lag_time = robot.damping / robot.stiffness if velocity_feedforward else None
+        self._lead = np.zeros(robot.n)  # the aim-ahead of the last tick
         self.model = model or RobotModel(robot)
         self.dq_max_tick = robot.dq_max * velocity_scale / rate
         if law not in LAWS:
@@ -83,13 +93,30 @@ class ControllerCore:
         self.trajectory, self.t_start = trajectory, t_now
 
     def stop_tracking(self):
+        """Hold where the command is, less the feedforward's aim-ahead (holding the aimed-ahead
+        command would carry the arm past the end of its trajectory)."""
         self.trajectory = None
-        self.q_hold = None if self.q_cmd is None else self.q_cmd.copy()
+        if self.q_cmd is None:
+            self.q_hold = None
+        else:
+            self.q_hold = np.clip(self.q_cmd - self._lead, self.robot.q_min, self.robot.q_max)
+        self._lead = np.zeros(self.robot.n)
 
     def reference(self, t: float) -> np.ndarray:
         if self.trajectory is not None:
             return self.trajectory(t - self.t_start)
         return self.q_hold
+
+    def aim(self, t: float, q_ref: np.ndarray) -> np.ndarray:
+        """Where the command tracks: the reference plus the impedance lag of its velocity."""
+        if self.trajectory is None or self.lag_time is None:
+            self._lead = np.zeros(self.robot.n)
+            return q_ref
+        h, s = FEEDFORWARD_WINDOW, t - self.t_start
+        v = (self.trajectory(s + h) - self.trajectory(s)) / h
+        aim = np.clip(q_ref + self.lag_time * v, self.robot.q_min, self.robot.q_max)
+        self._lead = aim - q_ref
+        return aim
 
     def contact_terms(self, q, contacts: list[ContactInput], q_contacts=None) -> list[ContactTerm]:
         """Reduced Jacobians at q. Contacts measured at an earlier state ``q_contacts`` (one or
@@ -138,7 +165,7 @@ class ControllerCore:
             bias[key] = b
             term.f_max = f_bound - max(0.0, b)
         self._bias = bias  # contacts that ended are forgotten
-        res = self.law.command(q, self.q_cmd, q_ref, terms, f_bound)
+        res = self.law.command(q, self.q_cmd, self.aim(t, q_ref), terms, f_bound)
         self._pred = ({k: float(f) for k, f in zip(keys, res.f_pred)} if len(res.f_pred) == len(keys) else {})
         q_next = res.q_cmd
         # last line of defence: limits and step bound, whatever the law returned

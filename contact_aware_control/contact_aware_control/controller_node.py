@@ -69,6 +69,7 @@ class ControllerNode(Node):
         p("stuck_time", 1.0)
         p("settle_timeout", 5.0)
         p("nullspace_force", 5.0)
+        p("velocity_feedforward", True)  # aim ahead by the impedance lag Kq^-1 Dq dq_ref
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         self.robot = load_robot(gp("robot"))
         self.f_max = float(gp("force_limit"))
@@ -78,7 +79,8 @@ class ControllerNode(Node):
         kw = {"f_desired": float(gp("nullspace_force"))} if law == "nullspace" else {}
         self.core = ControllerCore(self.robot, law=law, f_max=self.f_max,
                                    velocity_scale=float(gp("velocity_scale")), eps=float(gp("eps")),
-                                   force_margin=float(gp("force_margin")), **kw)
+                                   force_margin=float(gp("force_margin")),
+                                   velocity_feedforward=bool(gp("velocity_feedforward")), **kw)
         self.tol = float(gp("goal_tolerance"))
         self.state_timeout = float(gp("state_timeout"))
         self.contacts_timeout = float(gp("contacts_timeout"))

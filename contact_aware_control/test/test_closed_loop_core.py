@@ -33,6 +33,25 @@ def test_free_space_tracking_error_small_at_steady_state():
     assert np.abs(r.q[-1] - b).max() < 1e-3
 
 
+def test_velocity_feedforward_follows_the_path_without_overshoot():
+    """The impedance lags a moving reference by Kq^-1 Dq dq_ref (0.3 s on the wrist); aiming
+    ahead by that much makes the arm follow the reference, and the arm stops at the goal."""
+    errors = {}
+    for ff in (False, True):
+        sim = make_sim("stowing")
+        a = sim.robot.home.copy()
+        mid = a + np.array([0.25, 0.1, -0.1, 0.2, 0.4, -0.1, -0.3])
+        b = a + np.array([0.3, 0.2, -0.2, 0.3, 0.2, -0.2, 0.3])
+        r = run(sim, [0.0, 1.0, 2.0], [a, mid, b], velocity_feedforward=ff, extra_ticks=1000)
+        e = np.linalg.norm(np.array(r.q_ref) - np.array(r.q), axis=1)[:2000]
+        errors[ff] = np.median(e)
+        if ff:
+            past_goal = np.sign(b - mid) * (np.array(r.q[2000:]) - b)
+            assert past_goal.max() < 3e-3  # overshoot
+            assert np.abs(r.q[-1] - b).max() < 1e-3  # holds at the goal, not at the aim-ahead
+    assert errors[True] < 0.005 and errors[False] > 4 * errors[True], errors
+
+
 def test_rigid_contact_bounded_settles_and_moves_on():
     f_max = 15.0
     sim0 = make_sim("cabinet_low")
