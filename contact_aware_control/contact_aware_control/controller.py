@@ -113,7 +113,7 @@ class ControllerCore:
             self._lead = np.zeros(self.robot.n)
             return q_ref
         h, s = FEEDFORWARD_WINDOW, t - self.t_start
-        v = (self.trajectory(s + h) - self.trajectory(s)) / h
+        v = (self.trajectory(s + h) - q_ref) / h  # q_ref is the trajectory at s
         aim = np.clip(q_ref + self.lag_time * v, self.robot.q_min, self.robot.q_max)
         self._lead = aim - q_ref
         return aim
