@@ -131,3 +131,17 @@ def test_report_of_a_file_that_is_no_bag_is_a_clear_error(tmp_path):
                        capture_output=True, text=True, env=ros_env())
     assert r.returncode == 2 and "holds no message" in r.stderr
     assert not (tmp_path / "report").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--scene", "no_such_scene"], "no scene file 'no_such_scene'"),
+    (["--force-limit", "nan"], "--force-limit must be a positive number"),
+    (["--velocity-scale", "3"], "--velocity-scale must be at most 1"),
+])
+def test_demo_rejects_bad_arguments_before_starting_anything(tmp_path, args, message):
+    tag = uuid.uuid4().hex
+    p = _demo(tmp_path / "run", *args, tag=tag)
+    out, _ = p.communicate(timeout=60)
+    assert p.returncode == 2 and message in out, out
+    assert not (tmp_path / "run").exists()
+    assert _processes_with(tag) == []

@@ -32,7 +32,7 @@ from franka_sim_bridge.ros_interface import ensure_local_discovery
 
 ensure_local_discovery()
 
-from franka_sim_bridge.config import load_scene  # noqa: E402
+from franka_sim_bridge.config import ConfigError, load_scene  # noqa: E402
 
 from .control_stack import start_stack, stop_stack  # noqa: E402
 from .processes import NodeProcess  # noqa: E402
@@ -295,8 +295,19 @@ def main(argv=None):
     ap.add_argument("--run-dir", default=None, help="exact run directory (default: OUT/<date-time>)")
     ap.add_argument("--no-report", action="store_true")
     a = ap.parse_args(argv)
-    if not (a.force_limit > 0 and math.isfinite(a.force_limit)):
-        ap.error("--force-limit must be a positive number")
+    for name in ("force_limit", "time_limit", "velocity_scale", "frame_period"):
+        v = getattr(a, name)
+        if not (v > 0 and math.isfinite(v)):
+            ap.error(f"--{name.replace('_', '-')} must be a positive number, got {v}")
+    if not (0.0 <= a.collision_margin < 0.2):
+        ap.error(f"--collision-margin must be in [0, 0.2) m, got {a.collision_margin}")
+    if a.velocity_scale > 1.0:
+        ap.error(f"--velocity-scale must be at most 1 (the joint velocity limits), got {a.velocity_scale}")
+    try:
+        load_scene(a.scene)  # a broken scene is an error before any process starts
+    except ConfigError as e:
+        print(f"demo: {e}", file=sys.stderr)
+        return 2
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
