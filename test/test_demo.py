@@ -145,3 +145,18 @@ def test_demo_rejects_bad_arguments_before_starting_anything(tmp_path, args, mes
     assert p.returncode == 2 and message in out, out
     assert not (tmp_path / "run").exists()
     assert _processes_with(tag) == []
+
+
+def test_a_failed_plan_is_reported_and_nothing_moves(tmp_path):
+    p = _demo(tmp_path / "run", "--time-limit", "0.001")
+    out, _ = p.communicate(timeout=600)
+    assert p.returncode == 1, out[-2000:]
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert s["plan"]["error_code"] in (3, 4) and s["plan"]["mode"] == "-"  # NO_PATH or TIMEOUT
+    assert "execution" not in s and not s["success"]
+    # the arm held its start: the final pose is the first one of the bag
+    poses = [m.message.pose.position for m in bag.messages(tmp_path / "run" / "run.mcap",
+                                                           topics={"/franka_robot_state_broadcaster/current_pose"})]
+    assert len(poses) > 10
+    assert np.linalg.norm([poses[-1].x - poses[0].x, poses[-1].y - poses[0].y, poses[-1].z - poses[0].z]) < 1e-3
+    assert (tmp_path / "run" / "report" / "report.txt").is_file()

@@ -203,14 +203,16 @@ def run(a, stop: threading.Event) -> int:
             lambda f: say(f"  planning: {f.stage}, {f.iterations} iterations, tree {f.tree_size}, "
                           f"{f.elapsed:.1f} s"))
         traj = pr.trajectory
-        summary["plan"] = {"error_code": int(pr.error_code), "message": pr.message, "mode": MODE_NAMES.get(pr.mode, str(pr.mode)),
+        ok = pr.error_code == PlanReach.Result.SUCCESS
+        summary["plan"] = {"error_code": int(pr.error_code), "message": pr.message,
+                           "mode": MODE_NAMES.get(pr.mode, str(pr.mode)) if ok else "-",
                            "planning_time": pr.planning_time, "path_cost": pr.path_cost,
                            "max_band_stretch": pr.max_band_stretch, "points": len(traj.points),
                            "duration": _seconds(traj.points[-1].time_from_start) if traj.points else 0.0}
         say(f"plan: {pr.message} in {pr.planning_time:.2f} s, mode {summary['plan']['mode']}, "
             f"{len(traj.points)} points over {summary['plan']['duration']:.1f} s, "
             f"max band stretch {pr.max_band_stretch:.3f} of L_max")
-        if pr.error_code == PlanReach.Result.SUCCESS:
+        if ok:
             say("executing with the contact-aware controller")
             er = client.run_action(
                 ExecuteTrajectory, "/contact_aware_controller/execute_trajectory",
