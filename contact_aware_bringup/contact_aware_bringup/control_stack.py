@@ -22,7 +22,7 @@ from .processes import NodeProcess  # noqa: E402
 
 def start_stack(scene="stowing", *, mode="lockstep", law="qp", force_limit=10.0,
                 force_source="measured", log_dir=None, sim_params=None, controller_params=None,
-                estimator_params=None, estimator=True, nice=0):
+                estimator_params=None, estimator=True):
     log = Path(log_dir) if log_dir else None
     if log:
         log.mkdir(parents=True, exist_ok=True)
@@ -38,13 +38,13 @@ def start_stack(scene="stowing", *, mode="lockstep", law="qp", force_limit=10.0,
         ep.update(estimator_params or {})
         procs.append(NodeProcess("contact_aware_control.estimator_node", ep, name="estimator",
                                  log_path=log / "estimator.log" if log else None,
-                                 args=["--ros-args", "-r", "/contacts/measured:=/sim/contacts"], nice=nice))
+                                 args=["--ros-args", "-r", "/contacts/measured:=/sim/contacts"]))
     else:  # the controller reads the simulator's ground truth directly
         args_contacts = ["--ros-args", "-r", "/contacts/estimated:=/sim/contacts"]
     procs.append(NodeProcess("contact_aware_control.controller_node", cp, name="controller",
-                             log_path=log / "controller.log" if log else None, args=args_contacts, nice=nice))
+                             log_path=log / "controller.log" if log else None, args=args_contacts))
     procs.append(NodeProcess("franka_sim_bridge.sim_bridge_node", sp, name="sim",
-                             log_path=log / "sim.log" if log else None, nice=nice))
+                             log_path=log / "sim.log" if log else None))
     return procs
 
 

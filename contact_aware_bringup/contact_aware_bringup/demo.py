@@ -157,19 +157,16 @@ def plan_goal(scene, mode, seed, time_limit):
 
 def start_processes(a, scene, run_dir):
     sim_time = a.mode == "lockstep"
-    # In lockstep the closed loop waits for itself, not for the wall clock: it may yield the
-    # cores to the planner, whose time limit is in wall time (the result does not change).
-    nice = 10 if sim_time else 0
     procs = [NodeProcess("contact_aware_bringup.record",
                          {"output": str(run_dir / "run.mcap"), "use_sim_time": sim_time},
-                         name="recorder", log_path=run_dir / "recorder.log", nice=nice)]
+                         name="recorder", log_path=run_dir / "recorder.log")]
     procs.append(NodeProcess("contact_aware_planning.planner_node",
                              {"scene": a.scene, "use_sim_time": sim_time,
                               "collision_margin": a.collision_margin, "velocity_scale": a.velocity_scale},
                              name="planner", log_path=run_dir / "planner.log"))
     procs += start_stack(a.scene, mode=a.mode, force_limit=a.force_limit, log_dir=run_dir,
                          sim_params={"frames_dir": str(run_dir / "report" / "frames"),
-                                     "frame_period": a.frame_period}, nice=nice)
+                                     "frame_period": a.frame_period})
     return procs
 
 

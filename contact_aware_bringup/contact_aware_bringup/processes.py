@@ -41,12 +41,10 @@ def _param_value(v) -> str:
 
 
 class NodeProcess:
-    """One node in a child process; its stdout and stderr go to ``log_path`` and are kept.
-    ``nice`` lowers the child's CPU priority (for loops that need not keep up with the wall
-    clock, such as a lockstep simulation, so that a planner on the same cores gets its time)."""
+    """One node in a child process; its stdout and stderr go to ``log_path`` and are kept."""
 
     def __init__(self, module: str, params: dict | None = None, *, name: str | None = None,
-                 log_path: str | Path | None = None, env: dict | None = None, args=(), nice: int = 0):
+                 log_path: str | Path | None = None, env: dict | None = None, args=()):
         self.module = module
         self.name = name or module.rsplit(".", 1)[-1]
         cmd = [sys.executable, "-m", module, *args, "--ros-args"]
@@ -58,8 +56,7 @@ class NodeProcess:
         self._lock = threading.Lock()
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, env=ros_env(env), text=True,
-                                     start_new_session=True, bufsize=1,
-                                     preexec_fn=(lambda: os.nice(nice)) if nice else None)
+                                     start_new_session=True, bufsize=1)
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
         atexit.register(self.stop)  # a launcher that dies still takes its children down
