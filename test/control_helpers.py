@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 from builtin_interfaces.msg import Duration
 from rclpy.action import ActionClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -40,7 +39,7 @@ def execute(probe, traj_msg, *, force_limit=0.0, goal_tolerance=0.0, timeout=300
         handle.cancel_goal_async()
     rf = handle.get_result_async()
     assert probe.wait_for(rf.done, timeout), "no result in time"
-    client.destroy()
+    # not destroyed here: the probe spins in another thread; closing the probe destroys it
     return rf.result().result
 
 

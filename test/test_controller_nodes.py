@@ -149,4 +149,3 @@ def test_stale_state_makes_the_controller_hold(probe, launch):
     assert all(h == held[0] for h in held), "the command moved while the state was stale"
     assert all(math.isfinite(v) for v in held[0])
     assert any(s.mode == ControllerStatus.MODE_HOLDING and "stale joint state" in s.message for s in status[-10:])
-    client.destroy()

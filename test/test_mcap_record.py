@@ -5,9 +5,8 @@ import signal
 import time
 
 import numpy as np
-import pytest
 from mcap.reader import make_reader
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 

@@ -1,7 +1,6 @@
 """contact_aware_msgs: every message and action part imports and round-trips through CDR."""
 import math
 
-import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
 

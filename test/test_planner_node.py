@@ -2,7 +2,6 @@
 import math
 
 import numpy as np
-import pytest
 from rclpy.action import ActionClient
 from visualization_msgs.msg import MarkerArray
 
@@ -24,7 +23,7 @@ def plan(probe, goal, feedback=None, timeout=120):
     assert probe.wait_for(fut.done, 30)
     rf = fut.result().get_result_async()
     assert probe.wait_for(rf.done, timeout)
-    client.destroy()
+    # not destroyed here: the probe spins in another thread; closing the probe destroys it
     return rf.result().result
 
 

@@ -6,7 +6,6 @@ import sys
 import time
 
 import numpy as np
-import pytest
 import yaml
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy

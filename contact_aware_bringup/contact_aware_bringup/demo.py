@@ -67,6 +67,7 @@ class DemoClient:
         self.lock = threading.Lock()
         self.peaks: dict[str, float] = {}   # "link/object" -> peak ground-truth force
         self.pose = None
+        self.clients = {}
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(ContactArray, ri.SIM_CONTACTS, self._on_contacts, reliable)
         self.node.create_subscription(PoseStamped, ri.CURRENT_POSE, self._on_pose, ri.STATE_SUB_QOS)
@@ -104,33 +105,34 @@ class DemoClient:
         cancels the goal (and raises Interrupted)."""
         from rclpy.action import ActionClient
 
-        client = ActionClient(self.node, action_type, name)
+        # One client per action, destroyed with the node after the spin thread stopped
+        # (destroying it while the executor waits on it in the other thread is a race).
+        client = self.clients.get(name)
+        if client is None:
+            client = self.clients[name] = ActionClient(self.node, action_type, name)
+        self.wait(lambda: client.server_is_ready(), 60, f"waiting for {name}")
+        last = [0.0]
+
+        def fb(f):
+            if time.monotonic() - last[0] >= 1.0:
+                last[0] = time.monotonic()
+                show_feedback(f.feedback)
+
+        fut = client.send_goal_async(goal, feedback_callback=fb)
+        self.wait(fut.done, 30, f"for {name} to accept the goal")
+        handle = fut.result()
+        if not handle.accepted:
+            raise RuntimeError(f"{name} rejected the goal")
+        rf = handle.get_result_async()
         try:
-            self.wait(lambda: client.server_is_ready(), 60, f"waiting for {name}")
-            last = [0.0]
-
-            def fb(f):
-                if time.monotonic() - last[0] >= 1.0:
-                    last[0] = time.monotonic()
-                    show_feedback(f.feedback)
-
-            fut = client.send_goal_async(goal, feedback_callback=fb)
-            self.wait(fut.done, 30, f"for {name} to accept the goal")
-            handle = fut.result()
-            if not handle.accepted:
-                raise RuntimeError(f"{name} rejected the goal")
-            rf = handle.get_result_async()
-            try:
-                self.wait(rf.done, timeout, f"for the result of {name}")
-            except (Interrupted, TimeoutError):
-                cf = handle.cancel_goal_async()
-                end = time.monotonic() + 5
-                while not (rf.done() and cf.done()) and time.monotonic() < end:
-                    time.sleep(0.02)
-                raise
-            return rf.result().result
-        finally:
-            client.destroy()
+            self.wait(rf.done, timeout, f"for the result of {name}")
+        except (Interrupted, TimeoutError):
+            cf = handle.cancel_goal_async()
+            end = time.monotonic() + 5
+            while not (rf.done() and cf.done()) and time.monotonic() < end:
+                time.sleep(0.02)
+            raise
+        return rf.result().result
 
     def close(self):
         self._quit.set()
