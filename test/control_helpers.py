@@ -26,18 +26,19 @@ def trajectory_msg(names, times, points):
 
 def execute(probe, traj_msg, *, force_limit=0.0, goal_tolerance=0.0, timeout=300.0, feedback=None,
             cancel_after=None):
-    client = ActionClient(probe.node, ExecuteTrajectory, ri.EXECUTE_TRAJECTORY)
+    client = probe.call(ActionClient, probe.node, ExecuteTrajectory, ri.EXECUTE_TRAJECTORY)
     assert client.wait_for_server(timeout_sec=60), "controller action server not available"
     goal = ExecuteTrajectory.Goal(trajectory=traj_msg, force_limit=float(force_limit),
                                   goal_tolerance=float(goal_tolerance))
-    fut = client.send_goal_async(goal, feedback_callback=(lambda f: feedback.append(f.feedback)) if feedback is not None else None)
+    fut = probe.call(client.send_goal_async, goal,
+                     (lambda f: feedback.append(f.feedback)) if feedback is not None else None)
     assert probe.wait_for(fut.done, 30), "goal not answered"
     handle = fut.result()
     assert handle.accepted
     if cancel_after is not None:
         time.sleep(cancel_after)
-        handle.cancel_goal_async()
-    rf = handle.get_result_async()
+        probe.call(handle.cancel_goal_async)
+    rf = probe.call(handle.get_result_async)
     assert probe.wait_for(rf.done, timeout), "no result in time"
     # not destroyed here: the probe spins in another thread; closing the probe destroys it
     return rf.result().result

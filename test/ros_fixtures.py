@@ -19,21 +19,17 @@ def rclpy_session():
 
 
 class Probe:
-    """An rclpy node spinning in a background thread, for subscribing and publishing in tests."""
+    """An rclpy node spinning in a background thread, for subscribing and publishing in tests.
+    Action requests go through :meth:`call` (see contact_aware_bringup.spinner)."""
 
     def __init__(self, rclpy):
-        from rclpy.executors import SingleThreadedExecutor
+        from contact_aware_bringup.spinner import Spinner
 
         self.node = rclpy.create_node(f"test_probe_{int(time.monotonic() * 1e6) % 10**9}")
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self._stop = False
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
+        self.spinner = Spinner(self.node)
 
-    def _spin(self):
-        while not self._stop:
-            self.executor.spin_once(timeout_sec=0.02)
+    def call(self, fn, *args):
+        return self.spinner.call(fn, *args)
 
     def record(self, msg_type, topic, qos=None, *, keep=100000):
         from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -60,9 +56,7 @@ class Probe:
         return predicate()
 
     def close(self):
-        self._stop = True
-        self.thread.join(timeout=5)
-        self.executor.remove_node(self.node)
+        self.spinner.close()
         self.node.destroy_node()
 
 

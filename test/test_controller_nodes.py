@@ -135,10 +135,10 @@ def test_stale_state_makes_the_controller_hold(probe, launch):
     # a goal that would move the arm, then the state goes stale
     from rclpy.action import ActionClient
 
-    client = ActionClient(probe.node, ExecuteTrajectory, ri.EXECUTE_TRAJECTORY)
+    client = probe.call(ActionClient, probe.node, ExecuteTrajectory, ri.EXECUTE_TRAJECTORY)
     assert client.wait_for_server(timeout_sec=30)
     goal = ExecuteTrajectory.Goal(trajectory=trajectory_msg(R.joint_names, [0.0, 5.0], [R.home, R.home + 0.3]))
-    client.send_goal_async(goal)
+    probe.call(client.send_goal_async, goal)
     time.sleep(0.5)
     n0 = len(cmds)
     for _ in range(150):

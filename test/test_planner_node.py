@@ -17,11 +17,12 @@ RES = PlanReach.Result
 
 
 def plan(probe, goal, feedback=None, timeout=120):
-    client = ActionClient(probe.node, PlanReach, ri.PLAN_REACH)
+    client = probe.call(ActionClient, probe.node, PlanReach, ri.PLAN_REACH)
     assert client.wait_for_server(timeout_sec=60)
-    fut = client.send_goal_async(goal, feedback_callback=(lambda f: feedback.append(f.feedback)) if feedback is not None else None)
+    fut = probe.call(client.send_goal_async, goal,
+                     (lambda f: feedback.append(f.feedback)) if feedback is not None else None)
     assert probe.wait_for(fut.done, 30)
-    rf = fut.result().get_result_async()
+    rf = probe.call(fut.result().get_result_async)
     assert probe.wait_for(rf.done, timeout)
     # not destroyed here: the probe spins in another thread; closing the probe destroys it
     return rf.result().result

@@ -36,6 +36,7 @@ from franka_sim_bridge.config import ConfigError, load_scene  # noqa: E402
 
 from .control_stack import start_stack, stop_stack  # noqa: E402
 from .processes import NodeProcess  # noqa: E402
+from .spinner import Spinner  # noqa: E402
 
 PLAN_MODES = {"no_contact": 0, "above": 1, "below": 2, "any": 255}
 MODE_NAMES = {0: "NO_CONTACT", 1: "ABOVE", 2: "BELOW", 255: "ANY"}
@@ -53,7 +54,6 @@ class DemoClient:
 
     def __init__(self, stop: threading.Event):
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
         from contact_aware_msgs.msg import ContactArray
@@ -71,11 +71,7 @@ class DemoClient:
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(ContactArray, ri.SIM_CONTACTS, self._on_contacts, reliable)
         self.node.create_subscription(PoseStamped, ri.CURRENT_POSE, self._on_pose, ri.STATE_SUB_QOS)
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(self.node)
-        self._quit = threading.Event()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
+        self.spinner = Spinner(self.node)
 
     def _on_contacts(self, msg):
         with self.lock:
@@ -86,10 +82,6 @@ class DemoClient:
     def _on_pose(self, msg):
         p = msg.pose.position
         self.pose = np.array([p.x, p.y, p.z])
-
-    def _spin(self):
-        while not self._quit.is_set():
-            self.ex.spin_once(timeout_sec=0.05)
 
     def wait(self, predicate, timeout, what):
         end = time.monotonic() + timeout
@@ -105,11 +97,12 @@ class DemoClient:
         cancels the goal (and raises Interrupted)."""
         from rclpy.action import ActionClient
 
-        # One client per action, destroyed with the node after the spin thread stopped
-        # (destroying it while the executor waits on it in the other thread is a race).
+        # Requests go through the spin thread (see spinner.py); one client per action,
+        # destroyed with the node after the spin thread stopped.
+        call = self.spinner.call
         client = self.clients.get(name)
         if client is None:
-            client = self.clients[name] = ActionClient(self.node, action_type, name)
+            client = self.clients[name] = call(ActionClient, self.node, action_type, name)
         self.wait(lambda: client.server_is_ready(), 60, f"waiting for {name}")
         last = [0.0]
 
@@ -118,16 +111,16 @@ class DemoClient:
                 last[0] = time.monotonic()
                 show_feedback(f.feedback)
 
-        fut = client.send_goal_async(goal, feedback_callback=fb)
+        fut = call(client.send_goal_async, goal, fb)
         self.wait(fut.done, 30, f"for {name} to accept the goal")
         handle = fut.result()
         if not handle.accepted:
             raise RuntimeError(f"{name} rejected the goal")
-        rf = handle.get_result_async()
+        rf = call(handle.get_result_async)
         try:
             self.wait(rf.done, timeout, f"for the result of {name}")
         except (Interrupted, TimeoutError):
-            cf = handle.cancel_goal_async()
+            cf = call(handle.cancel_goal_async)
             end = time.monotonic() + 5
             while not (rf.done() and cf.done()) and time.monotonic() < end:
                 time.sleep(0.02)
@@ -135,8 +128,7 @@ class DemoClient:
         return rf.result().result
 
     def close(self):
-        self._quit.set()
-        self.thread.join(timeout=5)
+        self.spinner.close()
         self.node.destroy_node()
         self.rclpy.try_shutdown()
 
