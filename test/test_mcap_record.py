@@ -50,6 +50,10 @@ def _publish(pubs, n):
 
 
 def _wait_subscribed(probe, rec, pubs):
+    # the recorder's own word first: a subscriber count can include a SIGKILLed recorder whose
+    # DDS lease has not run out yet
+    for topic in TOPICS:
+        assert rec.wait_for_output(f"subscribed to {topic}", 30), rec.output
     assert probe.wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs), 30), rec.output
     time.sleep(0.5)
 
@@ -113,9 +117,12 @@ def test_sigkill_leaves_a_readable_file(probe, launch, tmp_path):
 
 def test_player_reproduces_count_and_timing(probe, launch, tmp_path):
     out = tmp_path / "timed.mcap"
-    topic = "/rec/commands"
+    # a topic of its own: the recorder SIGKILLed in the test before stays matched as a subscriber
+    # of its topics until its DDS lease runs out
+    topic = "/rec/timed"
     pub = probe.node.create_publisher(Float64MultiArray, topic, 10)
     rec = launch("contact_aware_bringup.record", {"output": str(out), "topics": [topic]}, name="recorder")
+    assert rec.wait_for_output(f"subscribed to {topic}", 30), rec.output
     assert probe.wait_for(lambda: pub.get_subscription_count() > 0, 30), rec.output
     time.sleep(0.5)
     gaps = [0.01, 0.03, 0.02] * 20   # a recognisable, uneven rhythm

@@ -95,6 +95,9 @@ class Recorder(Node):
             self.channels[topic] = ch
             self.counts[topic] = 0
             self.subs[topic] = self.create_subscription(cls, topic, self._writer_for(topic, ch), qos, raw=True)
+            self.get_logger().info(f"subscribed to {topic} ({datatype}, "
+                                   f"{'best effort' if best_effort else 'reliable'}"
+                                   f"{', transient local' if latched else ''})")
 
     def _writer_for(self, topic, channel_id):
         def cb(data: bytes):
