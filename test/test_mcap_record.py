@@ -123,26 +123,36 @@ def test_player_reproduces_count_and_timing(probe, launch, tmp_path):
     pub = probe.node.create_publisher(Float64MultiArray, topic, 10)
     rec = launch("contact_aware_bringup.record", {"output": str(out), "topics": [topic]}, name="recorder")
     assert rec.wait_for_output(f"subscribed to {topic}", 30), rec.output
-    assert probe.wait_for(lambda: pub.get_subscription_count() > 0, 30), rec.output
-    time.sleep(0.5)
+    # warm-up messages (-1) until the recorder says data arrive: matching the reader and the
+    # writer can take longer than the subscriber count suggests on a loaded machine
+    end = time.monotonic() + 30
+    while "first message on" not in rec.output and time.monotonic() < end:
+        pub.publish(Float64MultiArray(data=[-1.0]))
+        time.sleep(0.05)
+    assert "first message on" in rec.output, rec.output
+    time.sleep(0.3)
     gaps = [0.01, 0.03, 0.02] * 20   # a recognisable, uneven rhythm
     for i, g in enumerate(gaps):
         pub.publish(Float64MultiArray(data=[float(i)]))
         time.sleep(g)
     time.sleep(0.5)
     rec.stop()
-    recorded = list(bag.messages(out))
+    recorded = [m for m in bag.messages(out) if m.message.data[0] >= 0]
     assert len(recorded) == len(gaps)
     rec_dt = np.diff([m.log_time * 1e-9 for m in recorded])
     probe.node.destroy_publisher(pub)
     got, stamps = [], []
 
     def cb(m):
+        if m.data[0] < 0:
+            return  # a warm-up message
         got.append(m.data[0])
         stamps.append(time.perf_counter())
 
     probe.node.create_subscription(Float64MultiArray, topic, cb, 100)
-    play = launch("contact_aware_bringup.play", {"input": str(out), "wait_for_subscribers": 10.0}, name="player")
+    # the player sees this subscriber first; the delay lets this side match the player's writer
+    play = launch("contact_aware_bringup.play", {"input": str(out), "wait_for_subscribers": 10.0, "delay": 1.0},
+                  name="player")
     assert play.wait(60) == 0, play.output
     assert probe.wait_for(lambda: len(got) == len(gaps), 10)
     assert got == [float(i) for i in range(len(gaps))]

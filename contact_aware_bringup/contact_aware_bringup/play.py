@@ -2,7 +2,9 @@
 
 Parameters: ``input`` (path), ``rate`` (time factor, 2.0 = twice as fast), ``start_offset``
 (seconds into the bag), ``loop``, ``topics`` (empty = all), ``clock`` (publish /clock with the
-bag's time at ``clock_rate`` Hz, for nodes on use_sim_time). Messages are published as the
+bag's time at ``clock_rate`` Hz, for nodes on use_sim_time), ``wait_for_subscribers`` (up to
+that many seconds until every topic has a subscriber) and ``delay`` (seconds more before
+playing, so that the subscribers also match the player). Messages are published as the
 recorded CDR bytes, with each channel's recorded reliability.
 
     python -m contact_aware_bringup.play --ros-args -p input:=run.mcap -p rate:=1.0
@@ -37,7 +39,7 @@ class Player(Node):
         super().__init__("mcap_player")
         for name, default in (("input", ""), ("rate", 1.0), ("start_offset", 0.0), ("loop", False),
                               ("topics", [""]), ("clock", False), ("clock_rate", 100.0),
-                              ("wait_for_subscribers", 0.0)):
+                              ("wait_for_subscribers", 0.0), ("delay", 0.0)):
             self.declare_parameter(name, default)
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         self.path = gp("input")
@@ -63,6 +65,7 @@ class Player(Node):
         self.clock_pub = self.create_publisher(Clock, "/clock", 10) if gp("clock") else None
         self.clock_period = 1.0 / float(gp("clock_rate"))
         self.wait_subs = float(gp("wait_for_subscribers"))
+        self.delay = float(gp("delay"))  # s before playing (ros2 bag play --delay): lets late readers match
         self.published = 0
 
     def run(self):
@@ -70,6 +73,7 @@ class Player(Node):
             end = time.monotonic() + self.wait_subs
             while time.monotonic() < end and not all(p.get_subscription_count() for p in self.pubs.values()):
                 time.sleep(0.01)
+        time.sleep(max(0.0, self.delay))
         while rclpy.ok():
             start = time.perf_counter()
             next_clock = 0.0

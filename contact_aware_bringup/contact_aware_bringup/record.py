@@ -105,6 +105,8 @@ class Recorder(Node):
             self.writer.add_message(channel_id, log_time=t, data=data, publish_time=t,
                                     sequence=self.counts[topic])
             self.counts[topic] += 1
+            if self.counts[topic] == 1:
+                self.get_logger().info(f"first message on {topic}")
             pos = self.file.tell()
             if pos != self._pos:  # a chunk was written: push it to the OS (survives SIGKILL)
                 self.file.flush()
