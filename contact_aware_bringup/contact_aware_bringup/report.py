@@ -109,6 +109,16 @@ def _plt():
     return plt
 
 
+def _finish(fig, ax, ylabel, title, path, files, legend=None):
+    """Labels over time, legend, and save: the tail of every time plot."""
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    if legend is not None:
+        ax.legend(**legend)
+    _save(fig, path, files)
+
+
 def _save(fig, path, files):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -125,11 +135,8 @@ def plot_forces(d: RunData, path, files):
     if math.isfinite(d.f_max):
         ax.axhline(d.f_max, color="r", lw=1.2, label=f"f_max {d.f_max:.1f} N")
         ax.axhline(1.1 * d.f_max, color="r", lw=0.8, ls="--", label="1.1 f_max")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("contact force (N)")
-    ax.set_title("Ground-truth contact forces per contact")
-    ax.legend(fontsize=7, markerscale=6, ncol=2)
-    _save(fig, path, files)
+    _finish(fig, ax, "contact force (N)", "Ground-truth contact forces per contact", path, files,
+            dict(fontsize=7, markerscale=6, ncol=2))
 
 
 def plot_tracking(d: RunData, path, files):
@@ -141,11 +148,8 @@ def plot_tracking(d: RunData, path, files):
         tracking = np.array([s[1] == TRACKING for s in d.status])
         ax.fill_between(t, 0, 1, where=tracking, transform=ax.get_xaxis_transform(), alpha=0.1,
                         label="executing a trajectory")
-        ax.legend(fontsize=8)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("||q_ref - q|| (rad)")
-    ax.set_title("Controller tracking error")
-    _save(fig, path, files)
+    _finish(fig, ax, "||q_ref - q|| (rad)", "Controller tracking error", path, files,
+            dict(fontsize=8) if d.status else None)
 
 
 def plot_stiffness(d: RunData, path, files):
@@ -162,11 +166,8 @@ def plot_stiffness(d: RunData, path, files):
             a = np.array(d.truth_k[obj], float)
             ax.plot(a[:, 0] - d.t0, a[:, 1], "-", lw=1, color=color, alpha=0.7, label=f"{obj} simulator truth")
     ax.set_yscale("log")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("normal stiffness (N/m)")
-    ax.set_title("Stiffness estimates (2-sigma band) against the simulator's truth")
-    ax.legend(fontsize=7, markerscale=4)
-    _save(fig, path, files)
+    _finish(fig, ax, "normal stiffness (N/m)", "Stiffness estimates (2-sigma band) against the simulator's truth",
+            path, files, dict(fontsize=7, markerscale=4))
 
 
 def plot_bands(d: RunData, path, files):
@@ -178,11 +179,7 @@ def plot_bands(d: RunData, path, files):
         ax.plot(a[:, 0] - d.t0, a[:, 1], color=f"C{i}", label=f"{name} length")
         ax.axhline(lmax, color=f"C{i}", ls="--", lw=0.8, label=f"{name} L_max")
         ax.axhline(rest, color=f"C{i}", ls=":", lw=0.8, label=f"{name} rest length")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("band length (m)")
-    ax.set_title("Band stretch against L_max")
-    ax.legend(fontsize=7, ncol=3)
-    _save(fig, path, files)
+    _finish(fig, ax, "band length (m)", "Band stretch against L_max", path, files, dict(fontsize=7, ncol=3))
 
 
 def plot_joints(d: RunData, path, files):

@@ -148,8 +148,7 @@ class ContactAwareBiTRRT(ob.Planner):
         dl = float(np.max(np.abs(eb.lengths - ea.lengths)))
         if dl <= 1e-4:
             return True
-        Pa = self.ev.ps.surface_points(qa).copy()
-        Pb = self.ev.ps.surface_points(qb)
+        Pa, Pb = self.ev.ps.surface_points(qa), self.ev.ps.surface_points(qb)  # cached: just evaluated
         disp = float(np.max(np.linalg.norm(Pb - Pa, axis=1)))
         step = float(np.linalg.norm(qb - qa))
         if dl <= 2.0 * disp + 1e-4 and (dl <= 1e-2 or step <= 5e-3):

@@ -45,7 +45,7 @@ class PlanningScene:
         self._pt_local = np.concatenate(local)
         self.point_link = np.concatenate(link_idx)
         self._q = None
-        self._P = None
+        self._P: dict[bytes, np.ndarray] = {}  # surface points of the last few q (read-only)
 
     def set_q(self, q):
         q = np.asarray(q, float)
@@ -54,16 +54,21 @@ class PlanningScene:
         self.data.qpos[self.sm.qpos_adr] = q
         mujoco.mj_kinematics(self.model, self.data)
         self._q = q.copy()
-        self._P = None
 
     def surface_points(self, q) -> np.ndarray:
-        """World positions (N x 3) of the robot's surface points at q; ``point_link`` names them."""
-        self.set_q(q)
-        if self._P is None:
+        """World positions (N x 3) of the robot's surface points at q; ``point_link`` names them.
+        The last few results are kept: a motion check compares each state with the one before."""
+        key = np.asarray(q, float).tobytes()
+        P = self._P.get(key)
+        if P is None:
+            self.set_q(q)
             R = self.data.geom_xmat[self._pt_geom].reshape(-1, 3, 3)
-            self._P = self.data.geom_xpos[self._pt_geom] + np.einsum("nij,nj->ni", R, self._pt_local)
-            self._P.flags.writeable = False
-        return self._P
+            P = self.data.geom_xpos[self._pt_geom] + np.einsum("nij,nj->ni", R, self._pt_local)
+            P.flags.writeable = False
+            if len(self._P) >= 4:
+                del self._P[next(iter(self._P))]
+            self._P[key] = P
+        return P
 
     def in_collision(self, q) -> bool:
         """Robot against the nominal cabinet (closer than the collision margin counts)."""

@@ -24,6 +24,10 @@ from .config import RobotConfig, SceneConfig
 from .scene_builder import SceneModel, build_scene
 
 
+def _polyline_length(v) -> float:
+    return float(np.sum(np.linalg.norm(np.diff(v, axis=0), axis=1)))
+
+
 class CommandError(ValueError):
     """A joint position command was rejected; the previous valid command is kept."""
 
@@ -208,12 +212,14 @@ class FrankaSim:
                 continue
             out.append(SimContact(link, obj, pw / w, fv / fn, fn))
         out.sort(key=lambda c: (c.link, c.object))
-        for c in out:
-            if c.object in self._bands:
-                c.stiffness = self.band_stiffness(c, [o for o in out if o.object == c.object])
+        for name in {c.object for c in out if c.object in self._bands}:
+            on_band = [c for c in out if c.object == name]
+            v = self.band_vertices(name)
+            for c in on_band:
+                c.stiffness = self.band_stiffness(c, on_band, v)
         return out
 
-    def band_stiffness(self, contact: SimContact, on_band: list[SimContact]) -> float:
+    def band_stiffness(self, contact: SimContact, on_band: list[SimContact], vertices=None) -> float:
         """True normal stiffness of a band at one of its contacts (string model of the flex).
 
         The band runs from anchor to anchor through its contact points, ordered along the anchor
@@ -224,14 +230,14 @@ class FrankaSim:
         ``g = u1 + u2``; the result is ``n^T K n`` along the contact normal ``n``.
         """
         band = self._bands[contact.object]
-        v = self.band_vertices(band.name)
+        v = self.band_vertices(band.name) if vertices is None else vertices
         a, b = v[0], v[-1]
         axis = (b - a) / np.linalg.norm(b - a)
         pts = sorted((float((o.position - a) @ axis), id(o), o.position) for o in on_band)
         chain = [a] + [p for _, _, p in pts] + [b]
         i = 1 + [k for k, (_, oid, _) in enumerate(pts) if oid == id(contact)][0]
         p = chain[i]
-        tension = max(0.0, band.stiffness * (self.band_length(band.name) - band.rest_length))
+        tension = max(0.0, band.stiffness * (_polyline_length(v) - band.rest_length))
         K = np.zeros((3, 3))
         g = np.zeros(3)
         for nb in (chain[i - 1], chain[i + 1]):
@@ -247,8 +253,7 @@ class FrankaSim:
         return float(n @ K @ n)
 
     def band_length(self, name: str) -> float:
-        v = self.sm.band_vertices(self.data, name)
-        return float(np.sum(np.linalg.norm(np.diff(v, axis=0), axis=1)))
+        return _polyline_length(self.sm.band_vertices(self.data, name))
 
     def band_vertices(self, name: str) -> np.ndarray:
         return self.sm.band_vertices(self.data, name)
