@@ -4,7 +4,6 @@ from __future__ import annotations
 import time
 
 from builtin_interfaces.msg import Duration
-from rclpy.action import ActionClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -26,22 +25,16 @@ def trajectory_msg(names, times, points):
 
 def execute(probe, traj_msg, *, force_limit=0.0, goal_tolerance=0.0, timeout=300.0, feedback=None,
             cancel_after=None):
-    client = probe.call(ActionClient, probe.node, ExecuteTrajectory, ri.EXECUTE_TRAJECTORY)
-    assert client.wait_for_server(timeout_sec=60), "controller action server not available"
+    action = probe.action(ExecuteTrajectory, ri.EXECUTE_TRAJECTORY)
+    assert action.wait_for_server(60), "controller action server not available"
     goal = ExecuteTrajectory.Goal(trajectory=traj_msg, force_limit=float(force_limit),
                                   goal_tolerance=float(goal_tolerance))
-    fut = probe.call(client.send_goal_async, goal,
-                     (lambda f: feedback.append(f.feedback)) if feedback is not None else None)
-    assert probe.wait_for(fut.done, 30), "goal not answered"
-    handle = fut.result()
+    handle = action.send(goal, (lambda f: feedback.append(f.feedback)) if feedback is not None else None)
     assert handle.accepted
     if cancel_after is not None:
         time.sleep(cancel_after)
-        probe.call(handle.cancel_goal_async)
-    rf = probe.call(handle.get_result_async)
-    assert probe.wait_for(rf.done, timeout), "no result in time"
-    # not destroyed here: the probe spins in another thread; closing the probe destroys it
-    return rf.result().result
+        assert action.cancel(handle), "cancel not answered"
+    return action.result(handle, timeout).result
 
 
 def record_ground_truth(probe):

@@ -20,16 +20,26 @@ def rclpy_session():
 
 class Probe:
     """An rclpy node spinning in a background thread, for subscribing and publishing in tests.
-    Action requests go through :meth:`call` (see contact_aware_bringup.spinner)."""
+    Action requests go through :meth:`action` or :meth:`call` (see contact_aware_bringup.spinner)."""
 
     def __init__(self, rclpy):
         from contact_aware_bringup.spinner import Spinner
 
         self.node = rclpy.create_node(f"test_probe_{int(time.monotonic() * 1e6) % 10**9}")
         self.spinner = Spinner(self.node)
+        self._actions = {}
 
     def call(self, fn, *args):
         return self.spinner.call(fn, *args)
+
+    def action(self, action_type, name):
+        """The probe's one ActionCaller for an action (see contact_aware_bringup.spinner); it is
+        destroyed with the probe."""
+        from contact_aware_bringup.spinner import ActionCaller
+
+        if name not in self._actions:
+            self._actions[name] = ActionCaller(self.spinner, action_type, name)
+        return self._actions[name]
 
     def record(self, msg_type, topic, qos=None, *, keep=100000):
         from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -67,9 +77,17 @@ def probe(rclpy_session):
     p.close()
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    if call.when == "call":
+        item.call_failed = outcome.get_result().failed
+
+
 @pytest.fixture
-def launch(tmp_path):
-    """launch(module, params) -> NodeProcess; every process is stopped after the test."""
+def launch(tmp_path, request):
+    """launch(module, params) -> NodeProcess; every process is stopped after the test, and when
+    the test failed, the end of each process's output is printed (CI shows it)."""
     procs: list[NodeProcess] = []
 
     def _launch(module, params=None, **kw):
@@ -81,3 +99,6 @@ def launch(tmp_path):
     yield _launch
     for p in procs:
         p.stop()
+    if getattr(request.node, "call_failed", False):
+        for p in procs:
+            print(f"----- end of the output of {p.name} -----\n{p.output[-3000:]}")

@@ -133,12 +133,10 @@ def test_stale_state_makes_the_controller_hold(probe, launch):
     assert probe.wait_for(lambda: len(cmds) > 20, 30), ctl.output
     assert status[-1].mode in (ControllerStatus.MODE_IDLE, ControllerStatus.MODE_TRACKING)
     # a goal that would move the arm, then the state goes stale
-    from rclpy.action import ActionClient
-
-    client = probe.call(ActionClient, probe.node, ExecuteTrajectory, ri.EXECUTE_TRAJECTORY)
-    assert client.wait_for_server(timeout_sec=30)
+    action = probe.action(ExecuteTrajectory, ri.EXECUTE_TRAJECTORY)
+    assert action.wait_for_server(30)
     goal = ExecuteTrajectory.Goal(trajectory=trajectory_msg(R.joint_names, [0.0, 5.0], [R.home, R.home + 0.3]))
-    probe.call(client.send_goal_async, goal)
+    assert action.send(goal).accepted
     time.sleep(0.5)
     n0 = len(cmds)
     for _ in range(150):

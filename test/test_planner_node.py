@@ -2,7 +2,6 @@
 import math
 
 import numpy as np
-from rclpy.action import ActionClient
 from visualization_msgs.msg import MarkerArray
 
 from contact_aware_msgs.action import PlanReach
@@ -17,15 +16,10 @@ RES = PlanReach.Result
 
 
 def plan(probe, goal, feedback=None, timeout=120):
-    client = probe.call(ActionClient, probe.node, PlanReach, ri.PLAN_REACH)
-    assert client.wait_for_server(timeout_sec=60)
-    fut = probe.call(client.send_goal_async, goal,
-                     (lambda f: feedback.append(f.feedback)) if feedback is not None else None)
-    assert probe.wait_for(fut.done, 30)
-    rf = probe.call(fut.result().get_result_async)
-    assert probe.wait_for(rf.done, timeout)
-    # not destroyed here: the probe spins in another thread; closing the probe destroys it
-    return rf.result().result
+    action = probe.action(PlanReach, ri.PLAN_REACH)
+    assert action.wait_for_server(60)
+    handle = action.send(goal, (lambda f: feedback.append(f.feedback)) if feedback is not None else None)
+    return action.result(handle, timeout).result
 
 
 def pose_goal(mode=PlanReach.Goal.BELOW, frame="panda_link0"):

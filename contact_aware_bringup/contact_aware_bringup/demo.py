@@ -36,7 +36,7 @@ from franka_sim_bridge.config import ConfigError, load_scene  # noqa: E402
 
 from .control_stack import start_stack, stop_stack  # noqa: E402
 from .processes import NodeProcess  # noqa: E402
-from .spinner import Spinner  # noqa: E402
+from .spinner import ActionCaller, Spinner, poll  # noqa: E402
 
 PLAN_MODES = {"no_contact": 0, "above": 1, "below": 2, "any": 255}
 MODE_NAMES = {0: "NO_CONTACT", 1: "ABOVE", 2: "BELOW", 255: "ANY"}
@@ -67,7 +67,7 @@ class DemoClient:
         self.lock = threading.Lock()
         self.peaks: dict[str, float] = {}   # "link/object" -> peak ground-truth force
         self.pose = None
-        self.clients = {}
+        self.actions = {}
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(ContactArray, ri.SIM_CONTACTS, self._on_contacts, reliable)
         self.node.create_subscription(PoseStamped, ri.CURRENT_POSE, self._on_pose, ri.STATE_SUB_QOS)
@@ -83,27 +83,26 @@ class DemoClient:
         p = msg.pose.position
         self.pose = np.array([p.x, p.y, p.z])
 
-    def wait(self, predicate, timeout, what):
+    def wait(self, predicate, timeout) -> bool:
+        """Waits until predicate() holds (True) or timeout (False); Interrupted on Ctrl-C."""
         end = time.monotonic() + timeout
         while not predicate():
             if self.stop.is_set():
-                raise Interrupted(what)
-            if time.monotonic() > end:
-                raise TimeoutError(f"timed out after {timeout:.0f} s {what}")
+                raise Interrupted("stopped")
+            if time.monotonic() >= end:
+                return False
             time.sleep(0.02)
+        return True
 
     def run_action(self, action_type, name, goal, timeout, show_feedback):
         """Sends a goal and waits for its result; prints feedback once a second; Ctrl-C
         cancels the goal (and raises Interrupted)."""
-        from rclpy.action import ActionClient
-
-        # Requests go through the spin thread (see spinner.py); one client per action,
-        # destroyed with the node after the spin thread stopped.
-        call = self.spinner.call
-        client = self.clients.get(name)
-        if client is None:
-            client = self.clients[name] = call(ActionClient, self.node, action_type, name)
-        self.wait(lambda: client.server_is_ready(), 60, f"waiting for {name}")
+        # one ActionCaller per action (see spinner.py), destroyed with the node
+        action = self.actions.get(name)
+        if action is None:
+            action = self.actions[name] = ActionCaller(self.spinner, action_type, name, wait=self.wait)
+        if not action.wait_for_server(60):
+            raise TimeoutError(f"timed out after 60 s waiting for {name}")
         last = [0.0]
 
         def fb(f):
@@ -111,21 +110,15 @@ class DemoClient:
                 last[0] = time.monotonic()
                 show_feedback(f.feedback)
 
-        fut = call(client.send_goal_async, goal, fb)
-        self.wait(fut.done, 30, f"for {name} to accept the goal")
-        handle = fut.result()
+        handle = action.send(goal, fb)
         if not handle.accepted:
             raise RuntimeError(f"{name} rejected the goal")
-        rf = call(handle.get_result_async)
         try:
-            self.wait(rf.done, timeout, f"for the result of {name}")
+            return action.result(handle, timeout).result
         except (Interrupted, TimeoutError):
-            cf = call(handle.cancel_goal_async)
-            end = time.monotonic() + 5
-            while not (rf.done() and cf.done()) and time.monotonic() < end:
-                time.sleep(0.02)
+            cf = self.spinner.call(handle.cancel_goal_async)
+            poll(cf.done, 5.0)
             raise
-        return rf.result().result
 
     def close(self):
         self.spinner.close()
@@ -182,7 +175,8 @@ def run(a, stop: threading.Event) -> int:
     try:
         client = DemoClient(stop)
         procs = start_processes(a, scene, run_dir)
-        client.wait(lambda: client.pose is not None, 120, "for the simulator's first state")
+        if not client.wait(lambda: client.pose is not None, 120):
+            raise TimeoutError("timed out after 120 s waiting for the simulator's first state")
         say(f"simulator up after {time.monotonic() - t0:.1f} s; end-effector at {np.round(client.pose, 3).tolist()}")
 
         mode = PLAN_MODES[a.plan_mode]

@@ -12,6 +12,8 @@ from __future__ import annotations
 import concurrent.futures
 import queue
 import threading
+import time
+import uuid
 
 
 class Spinner:
@@ -56,3 +58,78 @@ class Spinner:
         self._wake.trigger()
         self.thread.join(timeout=5)
         self.executor.remove_node(self.node)
+
+
+def poll(predicate, timeout, period=0.02) -> bool:
+    """Waits until ``predicate()`` holds or ``timeout`` seconds pass; returns whether it holds."""
+    end = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() >= end:
+            return False
+        time.sleep(period)
+    return True
+
+
+class ActionCaller:
+    """One action client, used through a :class:`Spinner`, that does not lose responses.
+
+    Fast DDS answers a service request only once the server's response writer has matched the
+    client's response reader; it waits 100 ms for that and then drops the response
+    (``rmw_send_response`` returns a timeout, rclpy logs "Failed to send result response"). A
+    new client can see ``server_is_ready()`` before the server side has matched it, and on a
+    loaded machine a goal that ends at once (an invalid goal) then never gets its result. So:
+
+    * :meth:`wait_for_server` also waits until a result request for an unknown goal is answered
+      (the server answers those at once, with status UNKNOWN), so the result path is matched;
+    * :meth:`result` asks again every ``retry`` seconds: the server keeps a goal's result, and
+      asking again is harmless.
+
+    ``wait(predicate, timeout) -> bool`` is how the caller waits (the demo's own, to stop on
+    Ctrl-C); by default :func:`poll`.
+    """
+
+    def __init__(self, spinner: Spinner, action_type, name: str, wait=poll):
+        from rclpy.action import ActionClient
+
+        self.spinner, self.name, self.wait = spinner, name, wait
+        self.client = spinner.call(ActionClient, spinner.node, action_type, name)
+        self._result_path_matched = False
+
+    def wait_for_server(self, timeout: float) -> bool:
+        from rclpy.action.client import ClientGoalHandle
+        from unique_identifier_msgs.msg import UUID
+
+        end = time.monotonic() + timeout
+        if not self.wait(self.client.server_is_ready, timeout):
+            return False
+        while not self._result_path_matched:
+            unknown = ClientGoalHandle(self.client, UUID(uuid=list(uuid.uuid4().bytes)), None)
+            answer = self.spinner.call(unknown.get_result_async)
+            self._result_path_matched = self.wait(answer.done, min(1.0, max(0.0, end - time.monotonic())))
+            if not self._result_path_matched and time.monotonic() >= end:
+                return False
+        return True
+
+    def send(self, goal, feedback_callback=None, timeout: float = 30.0):
+        """Sends a goal; returns its goal handle (check ``accepted``). TimeoutError if unanswered."""
+        fut = self.spinner.call(self.client.send_goal_async, goal, feedback_callback)
+        if not self.wait(fut.done, timeout):
+            raise TimeoutError(f"{self.name} did not answer the goal within {timeout:.0f} s")
+        return fut.result()
+
+    def result(self, handle, timeout: float, retry: float = 5.0):
+        """The goal's result response (``.status``, ``.result``). TimeoutError if none in time."""
+        end = time.monotonic() + timeout
+        asked = [self.spinner.call(handle.get_result_async)]
+        while True:
+            left = end - time.monotonic()
+            if self.wait(lambda: any(f.done() for f in asked), max(0.0, min(retry, left))):
+                return next(f for f in asked if f.done()).result()
+            if left <= retry:
+                raise TimeoutError(f"no result from {self.name} within {timeout:.0f} s")
+            asked.append(self.spinner.call(handle.get_result_async))
+
+    def cancel(self, handle, timeout: float = 5.0) -> bool:
+        """Asks to cancel the goal; returns whether the server answered."""
+        fut = self.spinner.call(handle.cancel_goal_async)
+        return self.wait(fut.done, timeout)
