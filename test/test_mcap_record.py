@@ -154,7 +154,7 @@ def test_player_reproduces_count_and_timing(probe, launch, tmp_path):
     play = launch("contact_aware_bringup.play", {"input": str(out), "wait_for_subscribers": 10.0, "delay": 1.0},
                   name="player")
     assert play.wait(60) == 0, play.output
-    assert probe.wait_for(lambda: len(got) == len(gaps), 10)
+    assert probe.wait_for(lambda: len(got) == len(gaps), 10), f"received {got}"
     assert got == [float(i) for i in range(len(gaps))]
     play_dt = np.diff(stamps)
     # each recorded gap reproduced within 10 % (median), and the total duration within 10 %

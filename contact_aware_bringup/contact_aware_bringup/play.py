@@ -4,7 +4,10 @@ Parameters: ``input`` (path), ``rate`` (time factor, 2.0 = twice as fast), ``sta
 (seconds into the bag), ``loop``, ``topics`` (empty = all), ``clock`` (publish /clock with the
 bag's time at ``clock_rate`` Hz, for nodes on use_sim_time), ``wait_for_subscribers`` (up to
 that many seconds until every topic has a subscriber) and ``delay`` (seconds more before
-playing, so that the subscribers also match the player). Messages are published as the
+playing, so that the subscribers also match the player), ``wait_for_all_acked`` (up to that many
+seconds, after the last message, until every subscriber of a reliable topic has acknowledged all
+of it, like ``ros2 bag play --wait-for-all-acked``; a player that exits at once can take its
+last unacknowledged messages with it; 0 = do not wait). Messages are published as the
 recorded CDR bytes, with each channel's recorded reliability.
 
     python -m contact_aware_bringup.play --ros-args -p input:=run.mcap -p rate:=1.0
@@ -39,7 +42,7 @@ class Player(Node):
         super().__init__("mcap_player")
         for name, default in (("input", ""), ("rate", 1.0), ("start_offset", 0.0), ("loop", False),
                               ("topics", [""]), ("clock", False), ("clock_rate", 100.0),
-                              ("wait_for_subscribers", 0.0), ("delay", 0.0)):
+                              ("wait_for_subscribers", 0.0), ("delay", 0.0), ("wait_for_all_acked", 5.0)):
             self.declare_parameter(name, default)
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         self.path = gp("input")
@@ -66,6 +69,7 @@ class Player(Node):
         self.clock_period = 1.0 / float(gp("clock_rate"))
         self.wait_subs = float(gp("wait_for_subscribers"))
         self.delay = float(gp("delay"))  # s before playing (ros2 bag play --delay): lets late readers match
+        self.wait_acked = float(gp("wait_for_all_acked"))
         self.published = 0
 
     def run(self):
@@ -92,6 +96,15 @@ class Player(Node):
                 self.published += 1
             if not self.loop:
                 break
+        if self.wait_acked > 0:
+            from rclpy.duration import Duration
+
+            end = time.monotonic() + self.wait_acked
+            for topic, pub in self.pubs.items():
+                if pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+                    left = max(0.0, end - time.monotonic())
+                    if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                        self.get_logger().warning(f"{topic}: not every subscriber acknowledged every message")
 
 
 def main(args=None):
