@@ -47,7 +47,7 @@ def _stamped(msg, t):
 def known_bag(tmp_path):
     """2 s at 100 Hz: the band force ramps 0 -> 8 N with a 3-sample spike to 12 N (f_max = 10 N), a cabinet
     contact of 4 N for 0.5 s, band_low from 0.6 m to 0.78 m (L_max 0.85), tracking from 0.5 s,
-    estimates 2x the truth, the last pose 5 mm from the stowing goal."""
+    estimates 3x the truth, then within a factor of 2, the last pose 5 mm from the stowing goal."""
     path = tmp_path / "known.mcap"
     w = BagWriter(path)
     jt = JointTrajectory(joint_names=[f"panda_joint{i}" for i in range(1, 8)])
@@ -62,7 +62,8 @@ def known_bag(tmp_path):
             contacts.append(Contact(link="panda_hand", object="cabinet/left_wall", force=4.0,
                                     stiffness=float("inf")))
         w.write(ri.SIM_CONTACTS, _stamped(ContactArray(contacts=contacts), t), t)
-        est = [Contact(link="panda_link7", object="band_low", force=f, stiffness=300.0, stiffness_variance=25.0)]
+        k_est = 450.0 if k < 100 else 160.0  # 3x the truth, then within a factor of 2
+        est = [Contact(link="panda_link7", object="band_low", force=f, stiffness=k_est, stiffness_variance=25.0)]
         w.write(ri.CONTACTS_ESTIMATED, _stamped(ContactArray(contacts=est), t), t)
         w.write(ri.CONTROLLER_STATUS, _stamped(ControllerStatus(
             mode=ControllerStatus.MODE_TRACKING if k >= 50 else ControllerStatus.MODE_IDLE,
@@ -82,8 +83,11 @@ def test_report_numbers_are_those_of_the_bag(known_bag, tmp_path):
     assert rep["f_max"] == F_MAX
     assert rep["band_stretch"]["band_low"] == pytest.approx(0.78 / 0.85)
     assert rep["final_error"] == pytest.approx(0.005, abs=1e-9)
-    assert rep["stiffness"]["band_low"]["estimate"] == 300.0
+    assert rep["stiffness"]["band_low"]["estimate"] == 160.0
     assert rep["stiffness"]["band_low"]["truth"] == 150.0
+    # the first sample has no truth (zero force): 100 of 199 matched samples within a factor of 2
+    assert rep["stiffness"]["band_low"]["within_factor_2"] == pytest.approx(100 / 199)
+    assert rep["stiffness"]["band_low"]["median_ratio"] == pytest.approx(160.0 / 150.0)  # 100 at 1.07x, 99 at 3x
     text = rep["text"]
     assert "panda_link7/band_low: peak 12.00 N, 200 samples, 3 above f_max" in text, text
     assert "panda_hand/cabinet/left_wall: peak 4.00 N, 50 samples, 0 above f_max" in text

@@ -100,6 +100,19 @@ class RunData:
         return max((f for series in self.forces.values() for _, f in series), default=0.0)
 
 
+def estimate_to_truth(est, truth, max_gap=0.005) -> np.ndarray:
+    """estimate / truth at each estimate with a finite truth at most ``max_gap`` s away."""
+    if not est or not truth:
+        return np.zeros(0)
+    e, tr = np.array(est, float), np.array(truth, float)
+    tr = tr[np.argsort(tr[:, 0], kind="stable")]
+    i = np.clip(np.searchsorted(tr[:, 0], e[:, 0]), 1, len(tr) - 1) if len(tr) > 1 else np.zeros(len(e), int)
+    if len(tr) > 1:
+        i = np.where(np.abs(tr[i - 1, 0] - e[:, 0]) < np.abs(tr[i, 0] - e[:, 0]), i - 1, i)
+    ok = (np.abs(tr[i, 0] - e[:, 0]) <= max_gap) & np.isfinite(tr[i, 1]) & (tr[i, 1] > 0) & ~np.isnan(e[:, 1])
+    return e[ok, 1] / tr[i[ok], 1]
+
+
 def _plt():
     import matplotlib
 
@@ -237,9 +250,14 @@ def text_summary(d: RunData, scene=None) -> tuple[str, dict]:
     for obj in sorted(d.est_k):
         t, k, var = d.est_k[obj][-1]
         truth = d.truth_k[obj][-1][1] if d.truth_k.get(obj) else math.nan
+        ratio = estimate_to_truth(d.est_k[obj], d.truth_k.get(obj, []))
+        within2 = float(np.mean(np.abs(np.log(ratio)) <= math.log(2.0))) if len(ratio) else math.nan
+        median = float(np.median(ratio)) if len(ratio) else math.nan
         lines.append(f"stiffness {obj}: last estimate {k:.1f} N/m (sd {math.sqrt(max(var, 0)):.1f}), "
-                     f"simulator truth {truth:.1f} N/m")
-        out.setdefault("stiffness", {})[obj] = {"estimate": k, "variance": var, "truth": truth}
+                     f"simulator truth {truth:.1f} N/m; over the contact, estimate/truth median {median:.2f}, "
+                     f"within a factor 2 {100 * within2:.0f} % of the time")
+        out.setdefault("stiffness", {})[obj] = {"estimate": k, "variance": var, "truth": truth,
+                                                "median_ratio": median, "within_factor_2": within2}
     for name, s in sorted(d.bands.items()):
         lmax = d.band_limits[name][1]
         peak = max(length for _, length in s)
