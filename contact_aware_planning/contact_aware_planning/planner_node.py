@@ -59,31 +59,35 @@ class PlannerNode(Node):
         self.q = None
         self.lock = threading.Lock()
         cb = ReentrantCallbackGroup()
-        self._cb = cb
         self.pub_markers = self.create_publisher(MarkerArray, ri.PLANNER_MARKERS, 1)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub_trajectory = self.create_publisher(JointTrajectory, ri.PLANNED_TRAJECTORY, latched)
+        self._want_state = False
+        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS, callback_group=cb)
         self.action = ActionServer(self, PlanReach, ri.PLAN_REACH, execute_callback=self._execute,
                                    goal_callback=lambda g: GoalResponse.ACCEPT,
                                    cancel_callback=lambda g: CancelResponse.ACCEPT, callback_group=cb)
         self.get_logger().info(f"contact-aware planner for {self.robot.name} in scene '{self.scene.name}'")
 
     def _on_state(self, msg):
-        q = joint_positions(msg, self.robot.joint_names)
-        if q is not None:
-            self.q = q
+        if self._want_state:
+            q = joint_positions(msg, self.robot.joint_names)
+            if q is not None:
+                self.q = q
+                self._want_state = False
 
     def _start_state(self):
-        """The current joint state, taken when a goal arrives: a subscription only for that
-        moment, so that the 1 kHz state stream does not load the planner while it plans."""
+        """The current joint state, taken when a goal arrives. The subscription is permanent:
+        destroying a per-goal one while the multi-threaded executor built its wait set crashed
+        the executor ('cannot use Destroyable because destruction was requested'), and the
+        planner stopped answering."""
         self.q = None
-        sub = self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS,
-                                       callback_group=self._cb)
+        self._want_state = True
         deadline = time.monotonic() + self.state_wait
         while self.q is None and time.monotonic() < deadline:
             time.sleep(0.005)
-        self.destroy_subscription(sub)
+        self._want_state = False
         return self.q
 
     def _execute(self, handle):
