@@ -140,7 +140,7 @@ def test_player_reproduces_count_and_timing(probe, launch, tmp_path):
     recorded = [m for m in bag.messages(out) if m.message.data[0] >= 0]
     assert len(recorded) == len(gaps)
     rec_dt = np.diff([m.log_time * 1e-9 for m in recorded])
-    probe.node.destroy_publisher(pub)
+    probe.call(probe.node.destroy_publisher, pub)  # in the spin thread (see spinner.py)
     got, stamps = [], []
 
     def cb(m):

@@ -77,8 +77,8 @@ def _lockstep_run(probe, launch, name, steps=400):
     sim = launch(SIM, {"mode": "lockstep", "scene": "stowing", "duration": steps * dt,
                        "lockstep_timeout": 1.0}, name=name)
     assert sim.wait(120) == 0, sim.output
-    probe.node.destroy_subscription(sub)
-    probe.node.destroy_publisher(pub)
+    probe.call(probe.node.destroy_subscription, sub)  # in the spin thread (see spinner.py)
+    probe.call(probe.node.destroy_publisher, pub)  # in the spin thread (see spinner.py)
     assert clock, "lockstep publishes /clock"
     assert "lockstep timeouts 0" in sim.output, sim.output
     return states
