@@ -7,6 +7,7 @@ import time
 import pytest
 
 from contact_aware_bringup.processes import NodeProcess
+from contact_aware_bringup.spinner import poll
 
 
 @pytest.fixture(scope="session")
@@ -58,12 +59,7 @@ class Probe:
         return msgs
 
     def wait_for(self, predicate, timeout=30.0, period=0.02) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if predicate():
-                return True
-            time.sleep(period)
-        return predicate()
+        return poll(predicate, timeout, period)
 
     def close(self):
         self.spinner.close()

@@ -4,6 +4,7 @@ import math
 import numpy as np
 from visualization_msgs.msg import MarkerArray
 
+from contact_aware_bringup.demo import plan_goal
 from contact_aware_msgs.action import PlanReach
 from franka_sim_bridge import ros_interface as ri
 from franka_sim_bridge.config import load_robot, load_scene
@@ -23,12 +24,8 @@ def plan(probe, goal, feedback=None, timeout=120):
 
 
 def pose_goal(mode=PlanReach.Goal.BELOW, frame="panda_link0"):
-    g = PlanReach.Goal(mode=mode, time_limit=60.0, optimize_goal=True, seed=1)
+    g = plan_goal(SCENE, mode, seed=1, time_limit=60.0)  # the demo's goal
     g.target_pose.header.frame_id = frame
-    p, o = SCENE.goal.position, SCENE.goal.orientation
-    g.target_pose.pose.position.x, g.target_pose.pose.position.y, g.target_pose.pose.position.z = map(float, p)
-    (g.target_pose.pose.orientation.x, g.target_pose.pose.orientation.y,
-     g.target_pose.pose.orientation.z, g.target_pose.pose.orientation.w) = map(float, o)
     return g
 
 

@@ -32,6 +32,7 @@ from franka_sim_bridge.ros_interface import ensure_local_discovery
 
 ensure_local_discovery()
 
+from franka_sim_bridge import ros_interface as ri  # noqa: E402
 from franka_sim_bridge.config import ConfigError, load_scene  # noqa: E402
 
 from .control_stack import start_stack, stop_stack  # noqa: E402
@@ -57,7 +58,6 @@ class DemoClient:
         from rclpy.signals import SignalHandlerOptions
 
         from contact_aware_msgs.msg import ContactArray
-        from franka_sim_bridge import ros_interface as ri
         from geometry_msgs.msg import PoseStamped
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -85,14 +85,10 @@ class DemoClient:
 
     def wait(self, predicate, timeout) -> bool:
         """Waits until predicate() holds (True) or timeout (False); Interrupted on Ctrl-C."""
-        end = time.monotonic() + timeout
-        while not predicate():
-            if self.stop.is_set():
-                raise Interrupted("stopped")
-            if time.monotonic() >= end:
-                return False
-            time.sleep(0.02)
-        return True
+        held = poll(lambda: self.stop.is_set() or predicate(), timeout)
+        if self.stop.is_set():
+            raise Interrupted("stopped")
+        return held
 
     def run_action(self, action_type, name, goal, timeout, show_feedback):
         """Sends a goal and waits for its result; prints feedback once a second; Ctrl-C
@@ -116,18 +112,13 @@ class DemoClient:
         try:
             return action.result(handle, timeout).result
         except (Interrupted, TimeoutError):
-            cf = self.spinner.call(handle.cancel_goal_async)
-            poll(cf.done, 5.0)
+            action.cancel(handle)
             raise
 
     def close(self):
         self.spinner.close()
         self.node.destroy_node()
         self.rclpy.try_shutdown()
-
-
-def _seconds(d) -> float:
-    return d.sec + 1e-9 * d.nanosec
 
 
 def plan_goal(scene, mode, seed, time_limit):
@@ -183,7 +174,7 @@ def run(a, stop: threading.Event) -> int:
         say(f"planning to {np.round(scene.goal.position, 3).tolist()} in mode {MODE_NAMES[mode]} "
             f"(time limit {a.time_limit:.0f} s, seed {a.seed})")
         pr = client.run_action(
-            PlanReach, "/contact_aware_planner/plan_reach", plan_goal(scene, mode, a.seed, a.time_limit),
+            PlanReach, ri.PLAN_REACH, plan_goal(scene, mode, a.seed, a.time_limit),
             a.time_limit + 120,
             lambda f: say(f"  planning: {f.stage}, {f.iterations} iterations, tree {f.tree_size}, "
                           f"{f.elapsed:.1f} s"))
@@ -193,14 +184,14 @@ def run(a, stop: threading.Event) -> int:
                            "mode": MODE_NAMES.get(pr.mode, str(pr.mode)) if ok else "-",
                            "planning_time": pr.planning_time, "path_cost": pr.path_cost,
                            "max_band_stretch": pr.max_band_stretch, "points": len(traj.points),
-                           "duration": _seconds(traj.points[-1].time_from_start) if traj.points else 0.0}
+                           "duration": ri.seconds_from_stamp(traj.points[-1].time_from_start) if traj.points else 0.0}
         say(f"plan: {pr.message} in {pr.planning_time:.2f} s, mode {summary['plan']['mode']}, "
             f"{len(traj.points)} points over {summary['plan']['duration']:.1f} s, "
             f"max band stretch {pr.max_band_stretch:.3f} of L_max")
         if ok:
             say("executing with the contact-aware controller")
             er = client.run_action(
-                ExecuteTrajectory, "/contact_aware_controller/execute_trajectory",
+                ExecuteTrajectory, ri.EXECUTE_TRAJECTORY,
                 ExecuteTrajectory.Goal(trajectory=traj, force_limit=float(a.force_limit)),
                 summary["plan"]["duration"] * 20 + 300,
                 lambda f: say(f"  executing: {100 * f.progress:5.1f} %, tracking error {f.tracking_error:.4f} rad, "

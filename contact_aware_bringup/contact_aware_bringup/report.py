@@ -26,21 +26,24 @@ from pathlib import Path
 
 import numpy as np
 
+from contact_aware_msgs.msg import ControllerStatus
+from franka_sim_bridge import ros_interface as ri
+
 from .bag import messages
 
 TOPICS = {
-    "contacts": "/sim/contacts",
-    "estimated": "/contacts/estimated",
-    "status": "/contact_aware_controller/status",
-    "bands": "/sim/bands",
-    "planned": "/contact_aware_planner/planned_trajectory",
-    "pose": "/franka_robot_state_broadcaster/current_pose",
+    "contacts": ri.SIM_CONTACTS,
+    "estimated": ri.CONTACTS_ESTIMATED,
+    "status": ri.CONTROLLER_STATUS,
+    "bands": ri.SIM_BANDS,
+    "planned": ri.PLANNED_TRAJECTORY,
+    "pose": ri.CURRENT_POSE,
 }
-TRACKING = 1  # ControllerStatus.MODE_TRACKING
+TRACKING = ControllerStatus.MODE_TRACKING
 
 
 def _t(header) -> float:
-    return header.stamp.sec + 1e-9 * header.stamp.nanosec
+    return ri.seconds_from_stamp(header.stamp)
 
 
 class RunData:
@@ -61,7 +64,7 @@ class RunData:
             self.counts[m.topic] += 1
             msg = m.message
             if m.topic == TOPICS["planned"]:
-                times = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points]
+                times = [ri.seconds_from_stamp(p.time_from_start) for p in msg.points]
                 self.planned = (np.array(times), np.array([list(p.positions) for p in msg.points]))
                 continue
             t = _t(msg.header)

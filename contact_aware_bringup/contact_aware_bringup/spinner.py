@@ -130,6 +130,7 @@ class ActionCaller:
             asked.append(self.spinner.call(handle.get_result_async))
 
     def cancel(self, handle, timeout: float = 5.0) -> bool:
-        """Asks to cancel the goal; returns whether the server answered."""
+        """Asks to cancel the goal; returns whether the server answered. Waits with :func:`poll`,
+        not ``wait``: a caller that is stopping (Ctrl-C) still has its cancel answered."""
         fut = self.spinner.call(handle.cancel_goal_async)
-        return self.wait(fut.done, timeout)
+        return poll(fut.done, timeout)

@@ -20,11 +20,13 @@ ensure_local_discovery()
 import numpy as np  # noqa: E402
 from builtin_interfaces.msg import Duration  # noqa: E402
 from geometry_msgs.msg import Point  # noqa: E402
+import rclpy  # noqa: E402
 from rclpy.action import ActionServer, CancelResponse, GoalResponse  # noqa: E402
 from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
 from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.wait_for_message import wait_for_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
@@ -56,39 +58,38 @@ class PlannerNode(Node):
                                     collision_margin=float(gp("collision_margin")))
         self.default_time_limit = float(gp("default_time_limit"))
         self.state_wait = float(gp("state_wait"))
-        self.q = None
         self.lock = threading.Lock()
         cb = ReentrantCallbackGroup()
         self.pub_markers = self.create_publisher(MarkerArray, ri.PLANNER_MARKERS, 1)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub_trajectory = self.create_publisher(JointTrajectory, ri.PLANNED_TRAJECTORY, latched)
-        self._want_state = False
-        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS, callback_group=cb)
+        # the start state is read by a node of its own that no executor spins (see _start_state)
+        self._state_reader = rclpy.create_node(f"{self.get_name()}_state_reader", context=self.context)
+        self._state_lock = threading.Lock()
         self.action = ActionServer(self, PlanReach, ri.PLAN_REACH, execute_callback=self._execute,
                                    goal_callback=lambda g: GoalResponse.ACCEPT,
                                    cancel_callback=lambda g: CancelResponse.ACCEPT, callback_group=cb)
         self.get_logger().info(f"contact-aware planner for {self.robot.name} in scene '{self.scene.name}'")
 
-    def _on_state(self, msg):
-        if self._want_state:
-            q = joint_positions(msg, self.robot.joint_names)
-            if q is not None:
-                self.q = q
-                self._want_state = False
-
     def _start_state(self):
-        """The current joint state, taken when a goal arrives. The subscription is permanent:
-        destroying a per-goal one while the multi-threaded executor built its wait set crashed
-        the executor ('cannot use Destroyable because destruction was requested'), and the
-        planner stopped answering."""
-        self.q = None
-        self._want_state = True
+        """The current joint state, taken when a goal arrives, by ``wait_for_message`` on a
+        private node that no executor spins. A permanent 1 kHz subscription on this node kept
+        the idle planner at a whole core; a per-goal one, destroyed while another thread of
+        the multi-threaded executor built its wait set, crashed the executor."""
         deadline = time.monotonic() + self.state_wait
-        while self.q is None and time.monotonic() < deadline:
-            time.sleep(0.005)
-        self._want_state = False
-        return self.q
+        with self._state_lock:
+            while (left := deadline - time.monotonic()) > 0:
+                ok, msg = wait_for_message(JointState, self._state_reader, ri.JOINT_STATES,
+                                           qos_profile=ri.STATE_SUB_QOS, time_to_wait=left)
+                q = joint_positions(msg, self.robot.joint_names) if ok else None
+                if q is not None:
+                    return q
+        return None
+
+    def destroy_node(self):
+        self._state_reader.destroy_node()
+        return super().destroy_node()
 
     def _execute(self, handle):
         g = handle.request

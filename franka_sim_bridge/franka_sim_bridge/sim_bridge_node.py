@@ -233,7 +233,7 @@ class SimBridgeNode(Node):
                         rest_length=[float(b.rest_length) for b in bands],
                         max_length=[float(b.max_length) for b in bands])
         msg.length = [self.sim.band_length(b.name) for b in bands]
-        msg.tension = [max(0.0, b.stiffness * (L - b.rest_length)) for b, L in zip(bands, msg.length)]
+        msg.tension = [self.sim.band_tension(b.name) for b in bands]
         return msg
 
     def _done(self):

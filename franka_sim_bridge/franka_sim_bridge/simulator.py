@@ -237,7 +237,7 @@ class FrankaSim:
         chain = [a] + [p for _, _, p in pts] + [b]
         i = 1 + [k for k, (_, oid, _) in enumerate(pts) if oid == id(contact)][0]
         p = chain[i]
-        tension = max(0.0, band.stiffness * (_polyline_length(v) - band.rest_length))
+        tension = self.band_tension(band.name, v)
         K = np.zeros((3, 3))
         g = np.zeros(3)
         for nb in (chain[i - 1], chain[i + 1]):
@@ -251,6 +251,12 @@ class FrankaSim:
         K += band.stiffness * np.outer(g, g)
         n = contact.normal
         return float(n @ K @ n)
+
+    def band_tension(self, name: str, vertices=None) -> float:
+        """Axial force of a band, ``k (L - L0)`` (>= 0: a slack band pulls nothing)."""
+        band = self._bands[name]
+        v = self.band_vertices(name) if vertices is None else vertices
+        return max(0.0, band.stiffness * (_polyline_length(v) - band.rest_length))
 
     def band_length(self, name: str) -> float:
         return _polyline_length(self.sm.band_vertices(self.data, name))
