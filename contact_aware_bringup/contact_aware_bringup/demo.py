@@ -142,9 +142,10 @@ def start_processes(a, scene, run_dir):
                              {"scene": a.scene, "use_sim_time": sim_time,
                               "collision_margin": a.collision_margin, "velocity_scale": a.velocity_scale},
                              name="planner", log_path=run_dir / "planner.log"))
-    procs += start_stack(a.scene, mode=a.mode, force_limit=a.force_limit, log_dir=run_dir,
-                         sim_params={"frames_dir": str(run_dir / "report" / "frames"),
-                                     "frame_period": a.frame_period})
+    frames = ({"frames_dir": str(run_dir / "report" / "frames"), "frame_period": a.frame_period}
+              if a.frame_period > 0 else {})
+    procs += start_stack(a.scene, mode=a.mode, law=a.law, force_limit=a.force_limit, log_dir=run_dir,
+                         sim_params=frames)
     return procs
 
 
@@ -154,7 +155,7 @@ def run(a, stop: threading.Event) -> int:
     scene = load_scene(a.scene)
     run_dir = Path(a.run_dir) if a.run_dir else Path(a.out) / datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir.mkdir(parents=True, exist_ok=True)
-    summary = {"scene": scene.name, "sim_mode": a.mode, "force_limit": a.force_limit,
+    summary = {"scene": scene.name, "sim_mode": a.mode, "law": a.law, "force_limit": a.force_limit,
                "goal_position": [float(v) for v in scene.goal.position], "run_dir": str(run_dir),
                "bag": str(run_dir / "run.mcap"), "interrupted": False}
     say = lambda *m: print("[demo]", *m, flush=True)  # noqa: E731
@@ -268,15 +269,20 @@ def main(argv=None):
     ap.add_argument("--collision-margin", type=float, default=0.03,
                     help="planner clearance to the nominal cabinet, m (covers its pose error)")
     ap.add_argument("--velocity-scale", type=float, default=0.2, help="fraction of the joint velocity limits")
-    ap.add_argument("--frame-period", type=float, default=1.0, help="simulated s between rendered frames")
+    ap.add_argument("--law", default="qp", choices=["qp", "plain", "nullspace"],
+                    help="control law (plain: joint impedance tracking, the baseline)")
+    ap.add_argument("--frame-period", type=float, default=1.0,
+                    help="simulated s between rendered frames (0: no frames)")
     ap.add_argument("--out", default="runs", help="parent directory of the run directories")
     ap.add_argument("--run-dir", default=None, help="exact run directory (default: OUT/<date-time>)")
     ap.add_argument("--no-report", action="store_true")
     a = ap.parse_args(argv)
-    for name in ("force_limit", "time_limit", "velocity_scale", "frame_period"):
+    for name in ("force_limit", "time_limit", "velocity_scale"):
         v = getattr(a, name)
         if not (v > 0 and math.isfinite(v)):
             ap.error(f"--{name.replace('_', '-')} must be a positive number, got {v}")
+    if not (a.frame_period >= 0 and math.isfinite(a.frame_period)):
+        ap.error(f"--frame-period must be >= 0, got {a.frame_period}")
     if not (0.0 <= a.collision_margin < 0.2):
         ap.error(f"--collision-margin must be in [0, 0.2) m, got {a.collision_margin}")
     if a.velocity_scale > 1.0:

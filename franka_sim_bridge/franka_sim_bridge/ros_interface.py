@@ -14,6 +14,7 @@ COMMANDS = "/joint_impedance_controller/commands"
 CLOCK = "/clock"
 SIM_CONTACTS = "/sim/contacts"
 SIM_BANDS = "/sim/bands"
+SIM_FAULT = "/sim/fault"  # std_msgs/String, latched: the simulator stopped the arm (physics fault)
 CONTACTS_MEASURED = "/contacts/measured"
 CONTACTS_ESTIMATED = "/contacts/estimated"
 CONTROLLER_STATUS = "/contact_aware_controller/status"
@@ -34,6 +35,9 @@ STATE_SUB_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
 # Commands: reliable so that no command of a lockstep loop is lost.
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
+# Faults: reliable and latched, so that a late subscriber (the demo, a recorder) still sees them.
+FAULT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
                        history=HistoryPolicy.KEEP_LAST)
 
