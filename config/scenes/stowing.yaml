@@ -10,6 +10,7 @@ scene:
     # Error of the real cabinet pose relative to the nominal one, applied (composed on the right)
     # by the simulator only; the planner plans against the nominal pose.
     pose_error: [0.02, -0.015, 0.0, 0.0, 0.0, 0.03]
+    friction: 0.3                    # Coulomb coefficient robot/cabinet (the simulator's world)
     # Boxes in the cabinet frame: centre and full size.
     boxes:
       - {name: plinth,      pos: [0.20,  0.0,   0.24],  size: [0.40, 0.64, 0.48]}
@@ -32,6 +33,7 @@ scene:
       mass: 0.1                      # kg, whole band
       damping: 0.5                   # per-edge damping (N s/m)
       segments: 16                   # flex edges
+      friction: 0.5                  # Coulomb coefficient robot/band
     - name: band_high
       start: [0.01,  0.30, 0.83]
       end:   [0.01, -0.30, 0.83]
@@ -42,6 +44,7 @@ scene:
       mass: 0.1
       damping: 0.5
       segments: 16
+      friction: 0.5
   goal:
     frame: panda_hand_tcp
     # Inside the bay, behind the bands: position (world) and orientation quaternion [x, y, z, w]

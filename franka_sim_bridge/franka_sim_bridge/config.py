@@ -287,6 +287,7 @@ class Band:
     mass: float
     damping: float
     segments: int
+    friction: float = 0.5  # Coulomb coefficient against the robot surface (rubber on paint)
 
     @property
     def anchor_distance(self) -> float:
@@ -310,6 +311,7 @@ class SceneConfig:
     bands: list[Band]
     goal: Goal | None
     source: str = ""
+    cabinet_friction: float = 0.3  # Coulomb coefficient robot/cabinet (painted metal on wood)
 
     def cabinet_transform(self, with_error: bool) -> np.ndarray:
         """World <- cabinet frame. ``with_error``: the real (simulated) cabinet."""
@@ -336,6 +338,9 @@ def load_scene(name_or_path: str = "stowing") -> SceneConfig:
     cab = s.sub("cabinet")
     pose = cab.vector("pose", 6)
     pose_error = cab.vector("pose_error", 6, default=[0.0] * 6)
+    cab_friction = cab.number("friction", 0.3, nonneg=True)
+    if cab_friction > 2.0:
+        raise cab.err("friction", f"must be at most 2 (a Coulomb coefficient), got {cab_friction}")
     if np.linalg.norm(pose_error[:3]) > 0.2 or np.any(np.abs(pose_error[3:]) > 0.5):
         raise cab.err("pose_error", "is implausibly large (> 0.2 m or > 0.5 rad)")
     raw_boxes = cab.raw("boxes")
@@ -374,7 +379,10 @@ def load_scene(name_or_path: str = "stowing") -> SceneConfig:
             mass=b.number("mass", 0.1, positive=True),
             damping=b.number("damping", 0.5, nonneg=True),
             segments=b.integer("segments", 16, minimum=2),
+            friction=b.number("friction", 0.5, nonneg=True),
         )
+        if band.friction > 2.0:
+            raise b.err("friction", f"must be at most 2 (a Coulomb coefficient), got {band.friction}")
         if band.max_length < dist:
             raise b.err("max_length", f"({band.max_length} m) is shorter than the anchors' distance ({dist:.4f} m)")
         if band.rest_length > band.max_length:
@@ -393,4 +401,4 @@ def load_scene(name_or_path: str = "stowing") -> SceneConfig:
         goal = Goal(g.string("frame"), g.vector("position", 3), quat / np.linalg.norm(quat))
         g.done()
     s.done()
-    return SceneConfig(name, robot, pose, pose_error, boxes, bands, goal, str(path))
+    return SceneConfig(name, robot, pose, pose_error, boxes, bands, goal, str(path), cab_friction)

@@ -16,6 +16,14 @@ edges' rest length is set to ``rest_length / segments`` after compiling (pretens
 
 Collision filter: robot geoms collide with the cabinet and the bands only (no self-collision,
 no band-cabinet contact at the anchors).
+
+Friction: the robot's geoms are frictionless point contacts (``condim`` 1); the cabinet and
+the bands carry ``condim`` 3 with the scene file's Coulomb coefficients (``cabinet.friction``,
+``bands[i].friction``). MuJoCo takes the larger ``condim`` and the larger friction of a pair, so
+every robot contact has the object's friction. The method neglects friction; the world does not.
+
+Time step: ``build_scene(timestep=...)`` is the physics step, which the simulator makes a
+fraction of the control period (substeps, see ``simulator.stable_substeps``).
 """
 from __future__ import annotations
 
@@ -102,6 +110,7 @@ def build_mjcf(robot: RobotConfig, scene: SceneConfig | None, *, apply_pose_erro
         g.set("contype", "1")
         g.set("conaffinity", "0")
         g.set("condim", "1")
+        g.set("friction", "0 0 0")
         g.set("rgba", "0.92 0.92 0.95 1")
     found = []
     for j in base.iter("joint"):
@@ -140,7 +149,8 @@ def _add_cabinet(world, scene: SceneConfig, apply_pose_error: bool):
     for box in scene.boxes:
         ET.SubElement(cab, "geom", name=CABINET_PREFIX + box.name, type="box",
                       pos=_fmt(box.pos), size=_fmt(box.size / 2), contype="0", conaffinity="1",
-                      condim="1", rgba="0.55 0.42 0.3 1", solref="0.01 1")
+                      condim="3", friction=f"{scene.cabinet_friction:.9g} 0 0",
+                      rgba="0.55 0.42 0.3 1", solref="0.01 1")
 
 
 def _add_band(world, scene: SceneConfig, band, apply_pose_error: bool):
@@ -152,8 +162,8 @@ def _add_band(world, scene: SceneConfig, band, apply_pose_error: bool):
                        quat=_fmt(_quat_x_to(b1 - b0)), radius=f"{band.radius:.9g}", dim="1",
                        mass=f"{band.mass:.9g}", rgba="0.9 0.2 0.15 1")
     ET.SubElement(fc, "edge", stiffness=f"{band.stiffness * n:.9g}", damping=f"{band.damping:.9g}")
-    ET.SubElement(fc, "contact", contype="0", conaffinity="1", condim="1", selfcollide="none",
-                  solref="0.004 1")
+    ET.SubElement(fc, "contact", contype="0", conaffinity="1", condim="3", selfcollide="none",
+                  friction=f"{band.friction:.9g} 0 0", solref="0.004 1")
     ET.SubElement(fc, "pin", id=f"0 {n}")
 
 

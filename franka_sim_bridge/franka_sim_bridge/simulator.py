@@ -10,11 +10,24 @@
   i.e. contacts and joint limits, plus a configurable bias and Gaussian noise), the external
   wrench in the base frame ``pinv(J_ee^T) tau_ext`` and the end-effector pose;
 * reports ground-truth contacts, one per (robot link, object) pair: the MuJoCo contact forces
-  between a link and a band or cabinet part summed into one normal force, its direction (force
-  on the robot) and the force-weighted contact point on the robot surface.
+  (normal and friction) between a link and a band or cabinet part summed into one force, its
+  magnitude and direction (force on the robot) and the force-weighted contact point on the
+  robot surface.
+
+Physics runs in ``substeps`` steps per control period (``stable_substeps``: enough for the
+stiffest band's highest mode), and what the robot reports of one control period is its mean
+over the substeps, as a skin or a filtered torque sensor would report it: the contact forces
+and the external torques. A single MuJoCo step of a stiff band can carry an impulse of hundreds
+of newtons that the next step takes back; the mean over the period is the band's tension.
+
+An instability (MuJoCo's "Nan, Inf or huge value in QACC" or a velocity above ``max_speed``)
+is a **fault**: like a robot's reflex, the simulator restores the last good state of the
+period, stops the arm (zero velocity), stops the physics, ignores further commands and keeps
+``fault`` (which body went unstable). Nothing non-finite is reported.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -22,6 +35,24 @@ import numpy as np
 
 from .config import RobotConfig, SceneConfig
 from .scene_builder import SceneModel, build_scene
+
+
+MAX_SPEED = 50.0  # rad/s or m/s on any dof: far beyond a Franka and a band; a blown-up simulation
+
+
+def stable_substeps(scene: SceneConfig | None, control_period: float, minimum: int = 4) -> int:
+    """Physics steps per control period that keep every band's edge chain stable.
+
+    A band of ``s`` segments, axial stiffness ``k`` and mass ``m`` is a chain of vertex masses
+    ``m_v = m / (s + 1)`` joined by springs ``k_e = s k``; its highest mode has
+    ``omega = 2 sqrt(k_e / m_v)``. MuJoCo integrates the flex's elasticity explicitly, which is
+    stable for ``omega h < 2``; ``omega h <= 1`` leaves a margin (measured: a 5000 N/m band of the
+    stowing scene is unstable at h = 0.5 ms, omega h = 3.7, and stable at h = 0.2 ms). At least
+    ``minimum`` substeps, so that impacts and contact onsets are resolved within a period."""
+    omega = 0.0
+    for b in (scene.bands if scene else []):
+        omega = max(omega, 2.0 * math.sqrt(b.segments * b.stiffness * (b.segments + 1) / b.mass))
+    return max(minimum, int(math.ceil(control_period * omega)))
 
 
 def _polyline_length(v) -> float:
@@ -44,12 +75,19 @@ class SimContact:
 
 class FrankaSim:
     def __init__(self, robot: RobotConfig, scene: SceneConfig | None, *, apply_pose_error=True,
-                 timestep=0.001, torque_bias=None, torque_noise_std=0.0, seed=0,
-                 q_init=None):
+                 timestep=0.001, substeps=0, torque_bias=None, torque_noise_std=0.0, seed=0,
+                 q_init=None, max_speed=MAX_SPEED):
+        """``timestep``: the control period (one ``step``); ``substeps``: physics steps per
+        period, 0 = ``stable_substeps`` of the scene."""
         self.robot = robot
         self.scene = scene
+        self.control_period = float(timestep)
+        self.substeps = int(substeps) if substeps else stable_substeps(scene, self.control_period)
+        if self.substeps < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps}")
+        self.max_speed = float(max_speed)
         self.sm: SceneModel = build_scene(robot, scene, apply_pose_error=apply_pose_error,
-                                          timestep=timestep)
+                                          timestep=self.control_period / self.substeps)
         self.model = self.sm.model
         self.data = mujoco.MjData(self.model)
         self.n = robot.n
@@ -64,6 +102,7 @@ class FrankaSim:
         self._jac = np.zeros((6, self.model.nv))
         self._bands = {b.name: b for b in (scene.bands if scene else [])}
         self._cforce = np.zeros(6)
+        self.fault: str | None = None
         self.reset(robot.home if q_init is None else q_init)
 
     # ------------------------------------------------------------------ state
@@ -75,6 +114,9 @@ class FrankaSim:
         self.q_cmd = q.copy()
         mujoco.mj_forward(self.model, self.data)
         self._tau_noise = np.zeros(self.n)
+        self.fault = None
+        self._contacts = self._contact_sums()  # the state's own contacts
+        self._tau_ext = self.data.qfrc_constraint[self.sm.dof_adr].copy()
 
     @property
     def time(self) -> float:
@@ -95,8 +137,9 @@ class FrankaSim:
 
     @property
     def tau_ext_true(self) -> np.ndarray:
-        """External torque on the arm joints: contact and joint-limit constraint forces."""
-        return self.data.qfrc_constraint[self.sm.dof_adr].copy()
+        """External torque on the arm joints, contact and joint-limit constraint forces: the
+        mean over the last control period's substeps."""
+        return self._tau_ext.copy()
 
     def external_torques(self) -> np.ndarray:
         """tau_ext_hat as a Franka reports it: truth + bias + noise (noise drawn per step)."""
@@ -148,7 +191,11 @@ class FrankaSim:
             raise
 
     def apply_command(self, q: np.ndarray):
-        """Set a target that ``validate_command`` returned."""
+        """Set a target that ``validate_command`` returned (ignored, and counted as rejected,
+        once a fault stopped the arm)."""
+        if self.fault:
+            self.rejected_commands += 1
+            return
         self.q_cmd = q
         self.data.ctrl[:] = q
         self.accepted_commands += 1
@@ -159,21 +206,76 @@ class FrankaSim:
 
     # ------------------------------------------------------------------ physics
     def step(self, n: int = 1):
+        """``n`` control periods, each of ``substeps`` physics steps; the reported contacts and
+        external torques are the means over the last period."""
+        m, d = self.model, self.data
         for _ in range(n):
-            mujoco.mj_step(self.model, self.data)
-        w = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
-        if w:
-            self.unstable_steps += w
-            self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number = 0
+            if self.fault:
+                d.time += self.control_period  # the arm is stopped; time goes on
+                continue
+            good = (d.qpos.copy(), d.qvel.copy(), d.time)
+            sums: dict[tuple[str, str], list] = {}
+            tau = np.zeros(self.n)
+            for _ in range(self.substeps):
+                mujoco.mj_step(m, d)
+                bad = self._instability()
+                if bad:
+                    self._stop_on_fault(bad, good)
+                    break
+                for key, e in self._contact_sums().items():
+                    acc = sums.setdefault(key, [np.zeros(3), np.zeros(3), 0.0])
+                    acc[0] += e[0]
+                    acc[1] += e[1]
+                    acc[2] += e[2]
+                tau += d.qfrc_constraint[self.sm.dof_adr]
+            else:
+                k = float(self.substeps)
+                self._contacts = {key: [e[0] / k, e[1] / k, e[2] / k] for key, e in sums.items()}
+                self._tau_ext = tau / k
         if self.torque_noise_std > 0:
             self._tau_noise = self.rng.normal(0.0, self.torque_noise_std, self.n)
+
+    def _instability(self) -> str:
+        """'' or what went unstable in the last physics step (MuJoCo's bad-acceleration warning,
+        or a dof faster than ``max_speed``)."""
+        m, d = self.model, self.data
+        w = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        if w.number:
+            self.unstable_steps += w.number
+            dof = int(w.lastinfo)
+            w.number = 0
+            return f"MuJoCo bad acceleration (Nan, Inf or huge) at dof {dof} of body {self._dof_body(dof)}"
+        v = np.abs(d.qvel)
+        if not np.all(np.isfinite(v)) or v.max() > self.max_speed:
+            dof = int(np.argmax(np.where(np.isfinite(v), v, np.inf)))
+            self.unstable_steps += 1
+            return (f"speed {v[dof]:.3g} above {self.max_speed:g} at dof {dof} of body "
+                    f"{self._dof_body(dof)}")
+        return ""
+
+    def _dof_body(self, dof: int) -> str:
+        if not 0 <= dof < self.model.nv:
+            return "?"
+        return mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, int(self.model.dof_bodyid[dof])) or "?"
+
+    def _stop_on_fault(self, what: str, good):
+        """The reflex: back to the period's last good state, arm stopped, physics stopped."""
+        d = self.data
+        d.qpos[:], d.qvel[:] = good[0], 0.0
+        d.time = good[2] + self.control_period
+        d.ctrl[:] = d.qpos[self.sm.qpos_adr]
+        mujoco.mj_forward(self.model, d)
+        self.fault = f"physics instability at t = {good[2]:.3f} s: {what}; the arm is stopped"
+        self._contacts = {}
+        self._tau_ext = np.zeros(self.n)
 
     @property
     def unstable(self) -> bool:
         return self.unstable_steps > 0
 
-    def contacts(self) -> list[SimContact]:
-        """Ground-truth contacts, merged per (link, object)."""
+    def _contact_sums(self) -> dict:
+        """Contact forces of the current physics step per (link, object): [force vector on the
+        robot, force-weighted point, weight]."""
         m, d, sm = self.model, self.data, self.sm
         acc: dict[tuple[str, str], list] = {}
         for i in range(d.ncon):
@@ -195,7 +297,7 @@ class FrankaSim:
                 obj = sm.geom_object.get(other_g, "")
             mujoco.mj_contactForce(m, d, i, self._cforce)
             frame = c.frame.reshape(3, 3)
-            # force on geom2 is +f (contact frame), on geom1 -f
+            # force on geom2 is +f (contact frame), on geom1 -f; normal and friction
             f_world = sign * (frame.T @ self._cforce[:3])
             n12 = frame[0]
             # point on the robot surface
@@ -205,8 +307,14 @@ class FrankaSim:
             e[0] += f_world
             e[1] += mag * p
             e[2] += mag
+        return acc
+
+    def contacts(self) -> list[SimContact]:
+        """Ground-truth contacts of the last control period, merged per (link, object): the
+        mean force over its substeps (a contact present in part of the period counts with its
+        share), the force-weighted point, the true normal stiffness at the period's end."""
         out = []
-        for (link, obj), (fv, pw, w) in acc.items():
+        for (link, obj), (fv, pw, w) in self._contacts.items():
             fn = float(np.linalg.norm(fv))
             if fn <= 1e-9 or w <= 0:
                 continue

@@ -1,6 +1,8 @@
 """ROS-free tests of the scene builder and the simulator core (real MuJoCo physics)."""
 from pathlib import Path
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -159,3 +161,68 @@ def test_cabinet_pose_error_is_applied_by_simulator_only():
     d = real.data.xpos[cab] - nominal.data.xpos[cab]
     np.testing.assert_allclose(d, scene.cabinet_transform(True)[:3, 3] - scene.cabinet_transform(False)[:3, 3])
     assert np.linalg.norm(d) > 0.01 and bid
+
+
+def _band_sweep_with_stiffness(k, substeps=0, q1=0.55):
+    scene = load_scene(BAND_SWEEP)
+    scene = dataclasses.replace(scene, bands=[dataclasses.replace(scene.bands[0], stiffness=float(k))])
+    sim = FrankaSim(load_robot("panda"), scene, substeps=substeps)
+    a = sim.robot.home.copy()
+    b = a.copy()
+    b[0] = q1
+    forces = []
+    ramp_steps = int(q1 / 0.25 * 1000)
+    for i in range(ramp_steps + 800):
+        sim.set_command(a + (b - a) * min(1.0, i / ramp_steps))
+        sim.step()
+        forces.append(sum(c.force for c in sim.contacts()))
+    return sim, np.array(forces)
+
+
+@pytest.mark.parametrize("k", [40.0, 300.0, 1000.0, 5000.0])
+def test_band_force_is_the_band_statics_at_the_control_rate(k):
+    """Over 40-5000 N/m: no instability, and the reported force (mean over the substeps of a
+    control period) is the band's tension pulling at the contact, steady from tick to tick."""
+    sim, forces = _band_sweep_with_stiffness(k)
+    assert sim.fault is None and not sim.unstable
+    contacts = sim.contacts()
+    assert contacts and {c.object for c in contacts} == {"band"}
+    band = sim.scene.band("band")
+    v = sim.band_vertices("band")
+    tension = band.stiffness * (sim.band_length("band") - band.rest_length)
+    u0 = (v[0] - v[1]) / np.linalg.norm(v[0] - v[1])
+    u1 = (v[-1] - v[-2]) / np.linalg.norm(v[-1] - v[-2])
+    f_model = tension * (u0 + u1)  # the band's weight (0.98 N) rests partly on the robot
+    f_sim = sum(c.normal * c.force for c in contacts)
+    assert np.linalg.norm(f_sim - f_model) < 0.1 * np.linalg.norm(f_model) + band.mass * 9.81 * 1.05
+    last = forces[-200:]
+    assert last.min() > 0
+    assert np.std(last) < 0.03 * np.mean(last) + 0.01  # no single-step impulses
+    assert np.abs(np.diff(last)).max() < 0.05 * np.mean(last) + 0.05
+
+
+def test_substeps_follow_the_stiffest_band():
+    scene = load_scene("stowing")
+    stiff = dataclasses.replace(scene, bands=[dataclasses.replace(b, stiffness=5000.0) for b in scene.bands])
+    from franka_sim_bridge.simulator import stable_substeps
+
+    assert stable_substeps(scene, 0.001) == 4
+    assert stable_substeps(stiff, 0.001) >= 8
+
+
+def test_instability_is_a_fault_that_stops_the_arm():
+    """A 5000 N/m band with one physics step per millisecond blows up: the simulator stops the
+    arm at its last good state, reports which body went unstable, and never reports a NaN."""
+    sim, _ = _band_sweep_with_stiffness(5000.0, substeps=1, q1=0.3)
+    assert sim.fault and "band" in sim.fault, sim.fault
+    q_stop = sim.q
+    assert np.all(np.isfinite(q_stop)) and np.all(np.isfinite(sim.external_torques()))
+    assert np.abs(sim.dq).max() == 0.0
+    assert sim.contacts() == []
+    t = sim.time
+    rejected = sim.rejected_commands
+    sim.set_command(sim.robot.home + 0.1)  # ignored: the arm stays stopped
+    sim.step(10)
+    assert sim.rejected_commands == rejected + 1
+    np.testing.assert_array_equal(sim.q, q_stop)
+    assert sim.time == pytest.approx(t + 0.010)
