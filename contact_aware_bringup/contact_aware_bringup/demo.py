@@ -49,6 +49,10 @@ class Interrupted(Exception):
     pass
 
 
+class SimulatorFault(RuntimeError):
+    """The simulator stopped the arm (physics fault): the run ends at once."""
+
+
 class DemoClient:
     """The launcher's own rclpy node (own thread): action clients, and a monitor of the
     ground-truth contacts and the end-effector pose."""
@@ -60,6 +64,7 @@ class DemoClient:
         from contact_aware_msgs.msg import ContactArray
         from geometry_msgs.msg import PoseStamped
         from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from std_msgs.msg import String
 
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C is ours
         self.rclpy, self.stop = rclpy, stop
@@ -67,10 +72,12 @@ class DemoClient:
         self.lock = threading.Lock()
         self.peaks: dict[str, float] = {}   # "link/object" -> peak ground-truth force
         self.pose = None
+        self.fault = ""
         self.actions = {}
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(ContactArray, ri.SIM_CONTACTS, self._on_contacts, reliable)
         self.node.create_subscription(PoseStamped, ri.CURRENT_POSE, self._on_pose, ri.STATE_SUB_QOS)
+        self.node.create_subscription(String, ri.SIM_FAULT, self._on_fault, ri.FAULT_QOS)
         self.spinner = Spinner(self.node)
 
     def _on_contacts(self, msg):
@@ -79,15 +86,21 @@ class DemoClient:
                 k = f"{c.link}/{c.object}"
                 self.peaks[k] = max(self.peaks.get(k, 0.0), c.force)
 
+    def _on_fault(self, msg):
+        self.fault = self.fault or msg.data
+
     def _on_pose(self, msg):
         p = msg.pose.position
         self.pose = np.array([p.x, p.y, p.z])
 
     def wait(self, predicate, timeout) -> bool:
-        """Waits until predicate() holds (True) or timeout (False); Interrupted on Ctrl-C."""
-        held = poll(lambda: self.stop.is_set() or predicate(), timeout)
+        """Waits until predicate() holds (True) or timeout (False); Interrupted on Ctrl-C,
+        SimulatorFault as soon as the simulator reports a fault."""
+        held = poll(lambda: self.stop.is_set() or bool(self.fault) or predicate(), timeout)
         if self.stop.is_set():
             raise Interrupted("stopped")
+        if self.fault:
+            raise SimulatorFault(f"simulator fault: {self.fault}")
         return held
 
     def run_action(self, action_type, name, goal, timeout, show_feedback):
@@ -111,7 +124,7 @@ class DemoClient:
             raise RuntimeError(f"{name} rejected the goal")
         try:
             return action.result(handle, timeout).result
-        except (Interrupted, TimeoutError):
+        except (Interrupted, TimeoutError, SimulatorFault):
             action.cancel(handle)
             raise
 
@@ -199,7 +212,8 @@ def run(a, stop: threading.Event) -> int:
                               f"max contact force {f.max_contact_force:.2f} N"))
             summary["execution"] = {"error_code": int(er.error_code), "message": er.message,
                                     "final_joint_error": er.final_error,
-                                    "controller_max_contact_force": er.max_contact_force, "duration": er.duration}
+                                    "controller_max_contact_force": er.max_contact_force, "duration": er.duration,
+                                    "limit_violated": bool(er.limit_violated), "qp_failures": int(er.qp_failures)}
             say(f"execution: {er.message or er.error_code} after {er.duration:.1f} s, final joint error "
                 f"{er.final_error:.4f} rad")
             time.sleep(1.0)  # let the last states reach the monitor and the recorder
@@ -213,6 +227,7 @@ def run(a, stop: threading.Event) -> int:
         if client is not None:
             with client.lock:
                 summary["peak_forces"] = dict(sorted(client.peaks.items()))
+            summary["sim_fault"] = client.fault
             if client.pose is not None:
                 summary["final_position"] = client.pose.tolist()
                 summary["final_error"] = float(np.linalg.norm(client.pose - scene.goal.position))
@@ -227,7 +242,7 @@ def run(a, stop: threading.Event) -> int:
     peak = max(summary.get("peak_forces", {}).values(), default=0.0)
     summary["peak_force"] = peak
     summary["success"] = bool(
-        not summary["interrupted"] and summary.get("plan", {}).get("error_code") == 0
+        not summary["interrupted"] and not summary.get("sim_fault") and summary.get("plan", {}).get("error_code") == 0
         and summary.get("execution", {}).get("error_code") == 0
         and summary.get("final_error", math.inf) < GOAL_TOLERANCE_M and peak <= FORCE_TOLERANCE * a.force_limit)
     if not a.no_report and (run_dir / "run.mcap").exists():

@@ -30,6 +30,7 @@ class ContactInput:
 
 
 FEEDFORWARD_WINDOW = 0.05  # s, the reference velocity's forward difference
+RIGID_OBJECT_PREFIX = "cabinet/"  # the scene's rigid parts (scene_builder.CABINET_PREFIX)
 MIN_COMPLIANCE = 1e-5  # m/N: "rigid" is 100 kN/m, which keeps several rigid contacts well posed
 
 
@@ -57,8 +58,13 @@ class TickOutput:
 class ControllerCore:
     def __init__(self, robot: RobotConfig, *, law="qp", rate=1000.0, velocity_scale=1.0,
                  f_max=10.0, force_margin=0.05, eps=1e-4, bias_rate=0.01, velocity_feedforward=True,
-                 model: RobotModel | None = None, **law_kw):
+                 restricted_link_force=2.0, model: RobotModel | None = None, **law_kw):
         self.robot = robot
+        # Links outside band_contact_links (the fingers, the base links) must not push a band:
+        # whatever the planner allowed, a contact of such a link with anything but a cabinet
+        # part (RIGID_OBJECT_PREFIX) is bounded at restricted_link_force instead of f_max.
+        self.band_links = set(robot.band_contact_links)
+        self.restricted_link_force = float(restricted_link_force)
         # The robot's joint impedance tau = Kq (q_cmd - q) - Dq dq lags a reference moving at
         # dq_ref by Kq^-1 Dq dq_ref (0.08 s x speed on the shoulder, 0.3 s on the wrist of a
         # Panda). The command aims ahead by that much, so the arm follows the planned path, not
@@ -164,6 +170,8 @@ class ControllerCore:
                 b += self.bias_rate * ((term.force - self._pred[key]) - b)
             bias[key] = b
             term.f_max = f_bound - max(0.0, b)
+            if key[0] not in self.band_links and not key[1].startswith(RIGID_OBJECT_PREFIX):
+                term.f_max = min(term.f_max, self.restricted_link_force)
         self._bias = bias  # contacts that ended are forgotten
         res = self.law.command(q, self.q_cmd, self.aim(t, q_ref), terms, f_bound)
         self._pred = ({k: float(f) for k, f in zip(keys, res.f_pred)} if len(res.f_pred) == len(keys) else {})

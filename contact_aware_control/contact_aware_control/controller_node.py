@@ -46,6 +46,9 @@ class _Goal:
         self.t0 = t0
         self.done = Future()
         self.max_force = 0.0
+        self.qp_failures = 0         # ticks the law failed and held
+        self.qp_fail_run = 0         # of them in a row now
+        self.worst_qp_run = 0
         self.dist0 = max(float(np.linalg.norm(traj.goal - q0)), 1e-9)
         self.best_err = math.inf
         self.best_t = t0
@@ -70,6 +73,9 @@ class ControllerNode(Node):
         p("settle_timeout", 5.0)
         p("nullspace_force", 5.0)
         p("velocity_feedforward", True)  # aim ahead by the impedance lag Kq^-1 Dq dq_ref
+        p("force_tolerance", 1.1)  # a measured force above this x f_max is a violation: no SUCCESS
+        p("max_qp_failures", 5)    # consecutive QP failures that end the goal (QP_FAILED)
+        p("restricted_link_force", 2.0)  # N, bound on a non-cabinet contact of a link outside band_contact_links
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         self.robot = load_robot(gp("robot"))
         self.f_max = float(gp("force_limit"))
@@ -80,7 +86,14 @@ class ControllerNode(Node):
         self.core = ControllerCore(self.robot, law=law, f_max=self.f_max,
                                    velocity_scale=float(gp("velocity_scale")), eps=float(gp("eps")),
                                    force_margin=float(gp("force_margin")),
-                                   velocity_feedforward=bool(gp("velocity_feedforward")), **kw)
+                                   velocity_feedforward=bool(gp("velocity_feedforward")),
+                                   restricted_link_force=float(gp("restricted_link_force")), **kw)
+        self.force_tolerance = float(gp("force_tolerance"))
+        self.max_qp_failures = int(gp("max_qp_failures"))
+        if not (self.force_tolerance >= 1.0 and math.isfinite(self.force_tolerance)):
+            raise ConfigError(f"force_tolerance must be >= 1, got {self.force_tolerance}")
+        if self.max_qp_failures < 1:
+            raise ConfigError(f"max_qp_failures must be >= 1, got {self.max_qp_failures}")
         self.tol = float(gp("goal_tolerance"))
         self.state_timeout = float(gp("state_timeout"))
         self.contacts_timeout = float(gp("contacts_timeout"))
@@ -230,11 +243,26 @@ class ControllerNode(Node):
         if g.handle.is_cancel_requested:
             self._finish(R.CANCELED, "canceled", err, t, cancel=True)
             return
+        if out.held and self.mode != ControllerStatus.MODE_HOLDING:  # the law failed, not the inputs
+            g.qp_failures += 1
+            g.qp_fail_run += 1
+            g.worst_qp_run = max(g.worst_qp_run, g.qp_fail_run)
+        else:
+            g.qp_fail_run = 0
+        if g.qp_fail_run >= self.max_qp_failures:
+            self._finish(R.QP_FAILED, f"the control law failed on {g.qp_fail_run} consecutive ticks "
+                                      f"({out.reason}); holding", err, t)
+            return
         elapsed = t - self.core.t_start
         if err < g.best_err - 1e-4:
             g.best_err, g.best_t = err, t
         if elapsed >= g.traj.duration and err <= g.tol:
-            self._finish(R.SUCCESS, "reached the goal", err, t)
+            if g.max_force > self.force_tolerance * g.f_max:
+                self._finish(R.FORCE_LIMIT_EXCEEDED,
+                             f"reached the goal, but a measured contact force reached {g.max_force:.1f} N, above "
+                             f"{self.force_tolerance:g} x f_max = {self.force_tolerance * g.f_max:.1f} N", err, t)
+            else:
+                self._finish(R.SUCCESS, "reached the goal", err, t)
             return
         at_limit = max(out.contact_forces, default=0.0) >= 0.9 * self.core.f_max
         if at_limit and t - g.best_t > self.stuck_time:
@@ -255,7 +283,9 @@ class ControllerNode(Node):
         self.goal = None
         self.core.stop_tracking()
         res = R(error_code=code, message=message, final_error=float(err), max_contact_force=float(g.max_force),
-                duration=float((t - g.t0) if (t is not None and g.t0 is not None) else 0.0))
+                duration=float((t - g.t0) if (t is not None and g.t0 is not None) else 0.0),
+                limit_violated=bool(g.max_force > self.force_tolerance * g.f_max),
+                qp_failures=int(g.qp_failures))
         if code == R.SUCCESS:
             g.handle.succeed()
         elif cancel:

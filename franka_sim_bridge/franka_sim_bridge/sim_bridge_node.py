@@ -19,6 +19,13 @@ Modes (parameter ``mode``):
   ``lockstep_wait_first_command`` it does not advance before the first command arrives
   (republishing the initial state every ``lockstep_timeout``).
 
+Physics runs ``substeps`` steps per control period (0: enough for the stiffest band, see
+``simulator.stable_substeps``); contact forces and external torques are the period's means. A
+physics instability is a fault: the arm is stopped at its last good state, commands are ignored,
+the fault (with the body that went unstable) is logged and published once on ``/sim/fault``
+(``std_msgs/String``, reliable, transient local), and the node keeps publishing the stopped
+state, never a NaN.
+
 The node logs a summary on shutdown: steps, simulated time, real-time factor, late steps,
 lockstep timeouts, rejected commands, physics instabilities.
 """
@@ -40,7 +47,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 
 from contact_aware_msgs.msg import BandArray, Contact, ContactArray  # noqa: E402
 
@@ -57,6 +64,7 @@ class SimBridgeNode(Node):
         p("robot", "")
         p("mode", "realtime")
         p("rate", 1000.0)
+        p("substeps", 0)            # physics steps per control period, 0 = from the stiffest band
         p("lockstep_timeout", 0.1)
         p("lockstep_wait_first_command", True)
         p("home", [0.0])
@@ -87,6 +95,7 @@ class SimBridgeNode(Node):
         bias = list(gp("torque_bias"))
         self.sim = FrankaSim(
             robot, scene, apply_pose_error=bool(gp("apply_pose_error")), timestep=self.dt,
+            substeps=int(gp("substeps")),
             torque_bias=bias if len(bias) == robot.n else None,
             torque_noise_std=float(gp("torque_noise_std")), seed=int(gp("seed")),
             q_init=home if len(home) == robot.n else None)
@@ -105,6 +114,8 @@ class SimBridgeNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, ri.CURRENT_POSE, ri.STATE_PUB_QOS)
         self.pub_contacts = self.create_publisher(ContactArray, ri.SIM_CONTACTS, ri.STATE_PUB_QOS)
         self.pub_bands = self.create_publisher(BandArray, ri.SIM_BANDS, ri.STATE_PUB_QOS)
+        self.pub_fault = self.create_publisher(String, ri.SIM_FAULT, ri.FAULT_QOS)
+        self._fault_reported = False
         self.pub_clock = (self.create_publisher(Clock, ri.CLOCK, ri.CLOCK_QOS)
                           if self.mode == "lockstep" else None)
         self.create_subscription(Float64MultiArray, ri.COMMANDS, self._on_command, ri.COMMAND_QOS)
@@ -136,7 +147,8 @@ class SimBridgeNode(Node):
             (self.get_logger().info if ok else self.get_logger().warning)(msg)
         self.get_logger().info(
             f"{robot.name} in scene '{scene.name if scene else '-'}', mode {self.mode}, "
-            f"{rate:.0f} Hz, holding {np.round(self.sim.q_cmd, 3).tolist()}")
+            f"{rate:.0f} Hz ({self.sim.substeps} physics substeps), holding "
+            f"{np.round(self.sim.q_cmd, 3).tolist()}")
         self._thread = threading.Thread(target=self._run, name="sim_loop", daemon=True)
 
     def start(self):
@@ -171,7 +183,15 @@ class SimBridgeNode(Node):
             return ri.stamp_from_seconds(self.sim.time)
         return self.get_clock().now().to_msg()
 
+    def _check_fault(self):
+        """A physics fault stopped the arm: said once, in the log and latched on /sim/fault."""
+        if self.sim.fault and not self._fault_reported:
+            self._fault_reported = True
+            self.get_logger().error(f"FAULT: {self.sim.fault}; commands are ignored from now on")
+            self.pub_fault.publish(String(data=self.sim.fault))
+
     def _publish(self):
+        self._check_fault()
         sim, k = self.sim, self.steps
         stamp = self._stamp()
         if self.pub_clock is not None:
@@ -325,6 +345,8 @@ class SimBridgeNode(Node):
             "accepted_commands": self.sim.accepted_commands,
             "rejected_commands": self.sim.rejected_commands,
             "unstable_steps": self.sim.unstable_steps,
+            "substeps": self.sim.substeps,
+            "fault": self.sim.fault or "",
         }
         if self.cmd_latency:
             lat = np.asarray(self.cmd_latency)
@@ -353,7 +375,9 @@ def format_summary(s: dict) -> str:
                      f"p99 {1e3 * s['command_latency_p99']:.3f} ms, answered within 1 ms "
                      f"{100 * s['commands_within_1ms'] * s['states_answered']:.2f} % of states")
     parts.append(f"commands accepted {s['accepted_commands']} rejected {s['rejected_commands']}, "
-                 f"physics instabilities {s['unstable_steps']}")
+                 f"physics instabilities {s['unstable_steps']} ({s['substeps']} substeps)")
+    if s["fault"]:
+        parts.append(f"FAULT: {s['fault']}")
     return "; ".join(parts)
 
 
