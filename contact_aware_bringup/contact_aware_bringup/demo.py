@@ -153,7 +153,9 @@ def start_processes(a, scene, run_dir):
                          name="recorder", log_path=run_dir / "recorder.log")]
     procs.append(NodeProcess("contact_aware_planning.planner_node",
                              {"scene": a.scene, "use_sim_time": sim_time,
-                              "collision_margin": a.collision_margin, "velocity_scale": a.velocity_scale},
+                              "collision_margin": a.collision_margin, "velocity_scale": a.velocity_scale,
+                              "impact_distance": [a.impact_distance, a.impact_distance, 0.01 if a.impact_distance else 0.0],
+                              "impact_force": a.force_limit},
                              name="planner", log_path=run_dir / "planner.log"))
     frames = ({"frames_dir": str(run_dir / "report" / "frames"), "frame_period": a.frame_period}
               if a.frame_period > 0 else {})
@@ -283,6 +285,9 @@ def main(argv=None):
     ap.add_argument("--time-limit", type=float, default=30.0, help="planning time limit, s")
     ap.add_argument("--collision-margin", type=float, default=0.03,
                     help="planner clearance to the nominal cabinet, m (covers its pose error)")
+    ap.add_argument("--impact-distance", type=float, default=0.06,
+                    help="cabinet pose uncertainty in x and y, m: robot points that may touch the real cabinet "
+                         "move at the impact-safe speed for f_max (0: off)")
     ap.add_argument("--velocity-scale", type=float, default=0.2, help="fraction of the joint velocity limits")
     ap.add_argument("--law", default="qp", choices=["qp", "plain", "nullspace"],
                     help="control law (plain: joint impedance tracking, the baseline)")

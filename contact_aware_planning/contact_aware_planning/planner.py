@@ -17,7 +17,7 @@ from .bitrrt import BiTRRTParams, ContactAwareBiTRRT, state_distance
 from .goal_optimization import optimize_goal
 from .ik import IKSolver, pose_se3
 from .planning_scene import PlanningScene
-from .postprocess import densify, shortcut, time_parameterize
+from .postprocess import densify, impact_safe_timing, impact_speed, shortcut, time_parameterize
 from .band_model import NO_CONTACT
 from .validity import MODES, StateEvaluator
 
@@ -57,9 +57,20 @@ class PlanResult:
 
 class ReachPlanner:
     def __init__(self, robot: RobotConfig, scene: SceneConfig, params: BiTRRTParams | None = None,
-                 velocity_scale=0.5, collision_margin=0.005):
+                 velocity_scale=0.5, collision_margin=0.005, impact_distance=(0.06, 0.06, 0.01),
+                 impact_force=10.0, impact_impedance=1100.0):
+        """``impact_distance``: how far (m, along the cabinet's x, y, z) the real cabinet's
+        surfaces may lie from the nominal ones (its pose uncertainty: a 3 cm error in x and y
+        plus 0.05 rad of yaw at the 0.52 m reach of the cabinet's corners is 5.6 cm
+        horizontally, and none vertically; 1 cm is kept there for the approach). Robot points
+        inside the nominal boxes grown by it move at most
+        ``impact_speed(impact_force, impact_impedance)`` (``postprocess.impact_speed``); all
+        zeros turn the slow-down off."""
         self.robot, self.scene = robot, scene
-        self.ev = StateEvaluator(robot, scene, PlanningScene(robot, scene, collision_margin=collision_margin))
+        self.pscene = PlanningScene(robot, scene, collision_margin=collision_margin)
+        self.ev = StateEvaluator(robot, scene, self.pscene)
+        self.impact_distance = np.broadcast_to(np.asarray(impact_distance, float), (3,)).copy()
+        self.v_impact = impact_speed(impact_force, impact_impedance)
         self.rm = RobotModel(robot)
         self.ik = IKSolver(self.rm, max_iter=300)
         self.params = params or BiTRRTParams()
@@ -74,6 +85,17 @@ class ReachPlanner:
         self.si = ob.SpaceInformation(space)
         self.si.setStateValidityChecker(lambda s: True)  # the planner checks states itself
         self.si.setup()
+
+    def near_displacement(self, qa, qb) -> float:
+        """Largest displacement from qa to qb of the surface points that may touch the real
+        cabinet (inside the nominal boxes grown by ``impact_distance``) at qa or qb (0 if none)."""
+        Pa = self.pscene.surface_points(qa)
+        Pb = self.pscene.surface_points(qb)
+        near = (self.pscene.obstacle_distance(Pa, self.impact_distance) < 0) | \
+               (self.pscene.obstacle_distance(Pb, self.impact_distance) < 0)
+        if not near.any():
+            return 0.0
+        return float(np.linalg.norm(Pb[near] - Pa[near], axis=1).max())
 
     # ------------------------------------------------------------------ goals
     def validate(self, q_start, req: PlanRequest) -> str:
@@ -236,6 +258,8 @@ class ReachPlanner:
         rng = np.random.default_rng(seed + 1)
         path = shortcut(path, planner.motion_valid, lambda q: planner._eval(q).cost, rng)
         times, pos, vel = time_parameterize(path, self.robot.dq_max, self.velocity_scale)
+        if np.any(self.impact_distance > 0):
+            times, pos, vel = impact_safe_timing(times, pos, self.near_displacement, self.v_impact)
         stretch, cost = 0.0, 0.0
         for a, b in zip(path[:-1], path[1:]):
             ea, eb = planner._eval(a), planner._eval(b)

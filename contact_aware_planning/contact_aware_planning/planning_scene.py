@@ -70,6 +70,20 @@ class PlanningScene:
             self._P[key] = P
         return P
 
+    def obstacle_distance(self, P, inflate=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """Distance (m) of each point of ``P`` (N x 3, world) to the nearest nominal cabinet box
+        grown by ``inflate`` (m, on each side, along the cabinet's x, y, z), negative inside;
+        exact for boxes, vectorised."""
+        grow = 2.0 * np.asarray(inflate, float)
+        T = self.scene.cabinet_transform(False)
+        Pc = (np.asarray(P, float) - T[:3, 3]) @ T[:3, :3]  # cabinet frame
+        best = np.full(len(Pc), np.inf)
+        for box in self.scene.boxes:
+            d = np.abs(Pc - box.pos) - (box.size + grow) / 2
+            outside = np.linalg.norm(np.maximum(d, 0.0), axis=1)
+            best = np.minimum(best, outside + np.minimum(d.max(axis=1), 0.0))
+        return best
+
     def in_collision(self, q) -> bool:
         """Robot against the nominal cabinet (closer than the collision margin counts)."""
         self.set_q(q)

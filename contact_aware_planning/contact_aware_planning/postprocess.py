@@ -5,6 +5,8 @@ valid at the checking resolution and its largest band deformation does not excee
 part of the path it replaces (so validity is kept and band deformation is not raised).
 ``time_parameterize``: piecewise-linear timing where each segment lasts as long as its slowest
 joint needs at ``velocity_scale`` times the joint velocity limit.
+``impact_safe_timing``: slows the parts of a timed path where robot points pass within the
+cabinet's pose uncertainty of the nominal cabinet, so that an impact there stays below f_max.
 """
 from __future__ import annotations
 
@@ -57,3 +59,61 @@ def time_parameterize(path, dq_max, velocity_scale=0.5, min_segment=0.05):
         s2 = (path[k + 1] - path[k]) / (times[k + 1] - times[k])
         vels[k] = np.where(np.sign(s1) == np.sign(s2), 0.5 * (s1 + s2), 0.0)
     return np.array(times), np.array(path), np.array(vels)
+
+
+def impact_speed(f_max: float, impact_impedance: float) -> float:
+    """The speed at which a robot point may hit a rigid obstacle with a peak force of ``f_max``.
+
+    The controller bounds a contact force from the first tick it sees the contact (the QP's
+    force bound ``f' <= f_max``, the paper's contact-aware QP). What it cannot bound is the
+    impact itself: within the first milliseconds the obstacle stops the point's momentum, and
+    the peak is set by the speed along the normal and the stiffness and damping of the contact,
+    not by the controller: ``F_peak = Z v``. For a point of effective mass ``m`` (along the
+    normal, with the drives' reflected inertia) hitting a contact of stiffness ``k_c`` with no
+    damping ``Z = sqrt(m k_c)``; for a critically damped contact of time constant ``t_c`` (the
+    simulator's MuJoCo constraint, ``solref`` 0.01 s) ``Z ~ 2 m / t_c``. Hence
+
+        v_impact = f_max / Z.
+
+    ``Z`` is a property of the robot and the cell, found as the peak force of a slow impact
+    divided by its speed. Measured in the simulator (the wrist driven into the bay ceiling of
+    ``test/scenes/cabinet_low.yaml`` at 0.05-0.9 m/s under the contact-aware QP):
+    ``F_peak / v`` = 1040-1140 N s/m, linear in ``v``; the planner's default is 1100 N s/m,
+    which gives 9 mm/s at f_max 10 N and 14 mm/s at 15 N."""
+    if not (f_max > 0 and impact_impedance > 0):
+        raise ValueError("f_max and impact_impedance must be > 0")
+    return f_max / impact_impedance
+
+
+def impact_safe_timing(times, path, near_displacement, v_impact, resolution=0.01):
+    """Stretches the timing of a piecewise-linear path so that no robot point near an uncertain
+    obstacle moves faster than ``v_impact`` (m/s).
+
+    ``near_displacement(qa, qb)`` is the largest displacement (m) between ``qa`` and ``qb`` of
+    the robot's surface points that are within the obstacle's pose uncertainty at ``qa`` or
+    ``qb`` (0 when none is). Each segment is checked in pieces of at most ``resolution`` rad;
+    a segment with a near point is replaced by its pieces, each lasting at least
+    ``displacement / v_impact``, so the slow-down is confined to the parts of the path near
+    the obstacle. Returns (times, positions, velocities) as ``time_parameterize`` does."""
+    path = [np.asarray(q, float) for q in path]
+    out_q, out_dt = [path[0]], []
+    for k, (a, b) in enumerate(zip(path[:-1], path[1:])):
+        dt = float(times[k + 1] - times[k])
+        pieces = densify([a, b], resolution)
+        need = [near_displacement(p, r) / v_impact for p, r in zip(pieces[:-1], pieces[1:])]
+        if max(need) <= dt * (1.0 / (len(pieces) - 1)) + 1e-12:
+            out_q.append(b)
+            out_dt.append(dt)
+            continue
+        share = dt / (len(pieces) - 1)
+        for r, t_need in zip(pieces[1:], need):
+            out_q.append(r)
+            out_dt.append(max(share, t_need))
+    t = np.concatenate([[0.0], np.cumsum(out_dt)])
+    qs = np.array(out_q)
+    vel = np.zeros_like(qs)
+    for k in range(1, len(qs) - 1):
+        s1 = (qs[k] - qs[k - 1]) / (t[k] - t[k - 1])
+        s2 = (qs[k + 1] - qs[k]) / (t[k + 1] - t[k])
+        vel[k] = np.where(np.sign(s1) == np.sign(s2), np.where(np.abs(s1) < np.abs(s2), s1, s2), 0.0)
+    return t, qs, vel
