@@ -181,6 +181,14 @@ class ContactAwareQP:
         q_hold = np.clip(np.nan_to_num(q_cmd, nan=0.0), self.q_min, self.q_max)
         return QPResult(q_hold, q_hold.copy(), np.zeros(0), 1, msg, time.perf_counter() - t0)
 
+    def _assemble(self, P, q, q_cmd, q_ref, contacts, f_max, f_release, lo, hi):
+        P.reset()
+        add_tracking(P, q_cmd, q_ref)
+        add_smoothing(P, self.eps)
+        add_contact_dynamics(P, self.Kq, q, q_cmd, contacts)
+        add_force_bound(P, contacts, f_max, self.w_slack, self.w_slack_linear, f_release)
+        P.l[:self.n], P.u[:self.n] = lo, hi
+
     def solve(self, q, q_cmd, q_ref, contacts: list[ContactTerm], f_max: float) -> QPResult:
         t0 = time.perf_counter()
         q, q_cmd, q_ref = (np.asarray(v, float) for v in (q, q_cmd, q_ref))
@@ -197,22 +205,28 @@ class ContactAwareQP:
             return self.hold(q_cmd, "command outside the joint limits", t0)
         m = len(contacts)
         P, qp = self._solver(m)
-        P.reset()
-        add_tracking(P, q_cmd, q_ref)
-        add_smoothing(P, self.eps)
-        add_contact_dynamics(P, self.Kq, q, q_cmd, contacts)
-        add_force_bound(P, contacts, f_max, self.w_slack, self.w_slack_linear, self.f_release)
-        P.l[:self.n], P.u[:self.n] = lo, hi
-        if self._warm[m]:
-            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            qp.update(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
-        else:
-            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
-            qp.init(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
-        qp.solve()
-        x = qp.results.x
-        if qp.results.info.status != _SOLVED or not np.all(np.isfinite(x)):
+        # With several contacts the non-negativity f' >= 0 of pressing contacts can contradict
+        # the contact model within the step bound (the model predicts one contact unloading while
+        # another presses); the QP is then primal infeasible. The force bound itself always has
+        # its slack, so the second solve drops f' >= 0 rather than holding the arm in place.
+        for f_release in (self.f_release, float("inf")):
+            self._assemble(P, q, q_cmd, q_ref, contacts, f_max, f_release, lo, hi)
+            if self._warm[m] and f_release == self.f_release:
+                qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                qp.update(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
+            else:
+                qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
+                qp.init(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
+            qp.solve()
+            x = qp.results.x
+            if qp.results.info.status == _SOLVED and np.all(np.isfinite(x)):
+                break
             self._warm[m] = False
+            if not m:
+                break
+        else:
+            return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0)
+        if qp.results.info.status != _SOLVED or not np.all(np.isfinite(x)):
             return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0)
         self._warm[m] = True
         b = np.clip(x[P.ib], lo, hi)  # remove solver-tolerance excursions
