@@ -128,3 +128,30 @@ def test_broken_scene_file_names_the_field(tmp_path):
                        capture_output=True, text=True, env=ros_env(), timeout=60)
     assert r.returncode == 2
     assert "scene.bands[1].stiffness" in r.stderr and "must be > 0" in r.stderr
+
+
+def test_physics_instability_is_a_latched_fault_and_the_arm_stops(probe, launch, tmp_path):
+    """A 5000 N/m band with one physics step per millisecond blows up: the node publishes the
+    fault once on /sim/fault (naming the band body), stops the arm and never publishes a NaN."""
+    from std_msgs.msg import String
+
+    doc = yaml.safe_load((config_dir() / "scenes" / "stowing.yaml").read_text())
+    for b in doc["scene"]["bands"]:
+        b["stiffness"] = 5000.0
+    path = tmp_path / "stiff.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    faults = probe.record(String, ri.SIM_FAULT, ri.FAULT_QOS)
+    js = probe.record(JointState, ri.JOINT_STATES, RELIABLE)
+    sim = launch(SIM, {"mode": "lockstep", "scene": str(path), "substeps": 1, "lockstep_timeout": 0.02,
+                       "lockstep_wait_first_command": False})
+    assert probe.wait_for(lambda: len(faults) > 0, 60), sim.output
+    assert "band" in faults[0].data and "physics instability" in faults[0].data
+    n = len(js)
+    assert probe.wait_for(lambda: len(js) > n + 20, 60), sim.output
+    later = js[n:]
+    assert all(np.all(np.isfinite(m.position)) and np.all(np.isfinite(m.velocity)) for m in js)
+    assert all(np.abs(m.velocity).max() == 0.0 for m in later)  # stopped
+    np.testing.assert_allclose(later[-1].position, later[0].position, atol=0)
+    sim.stop()
+    assert len(faults) == 1
+    assert "FAULT" in sim.output

@@ -127,3 +127,36 @@ def test_deterministic_for_a_seed(planner):
     b = ReachPlanner(ROBOT, SCENE).plan(ROBOT.home, request(ABOVE, 4))  # a fresh planner
     assert a.code == b.code == SUCCESS and a.iterations == b.iterations
     np.testing.assert_allclose(a.positions, b.positions, atol=1e-9)  # same plan, to rounding
+
+
+def test_impact_safe_timing_slows_only_points_that_may_touch_the_real_cabinet():
+    """The wrist's motion into the front edge of a bay ceiling: where a surface point lies
+    within the cabinet's pose uncertainty, no point moves faster than f_max / Z; elsewhere the
+    joint-speed timing is kept."""
+    from pathlib import Path
+
+    from contact_aware_planning.postprocess import impact_safe_timing, impact_speed, time_parameterize
+
+    scene = load_scene(str(Path(__file__).resolve().parents[2] / "test" / "scenes" / "cabinet_low.yaml"))
+    pl = ReachPlanner(ROBOT, scene, impact_force=15.0)
+    assert pl.v_impact == pytest.approx(impact_speed(15.0, 1100.0)) and 0.005 < pl.v_impact < 0.05
+    a = ROBOT.home.copy()
+    b = a.copy()
+    b[1], b[3] = 0.3, -2.0
+    t0, p0, _ = time_parameterize([a, b], ROBOT.dq_max, 0.2)
+    t, p, v = impact_safe_timing(t0, p0, pl.near_displacement, pl.v_impact)
+    assert t[-1] > 3 * t0[-1]  # slowed where it matters ...
+    np.testing.assert_allclose(p[-1], b)
+    near_pieces = far_pieces = 0
+    for k in range(len(p) - 1):
+        disp = pl.near_displacement(p[k], p[k + 1])
+        dt = t[k + 1] - t[k]
+        assert disp <= pl.v_impact * dt * (1 + 1e-9)
+        if disp > 0:
+            near_pieces += 1
+        else:
+            far_pieces += 1
+            # ... and nowhere else: a piece with no point near the cabinet keeps the joint-speed timing
+            assert dt == pytest.approx(t0[-1] / (len(p) - 1), rel=1e-6)
+    assert near_pieces > 0 and far_pieces > 0
+    assert np.all(np.abs(v) <= ROBOT.dq_max * 0.2 + 1e-9)
