@@ -87,14 +87,16 @@ class ReachPlanner:
         self.si.setup()
 
     def near_displacement(self, qa, qb) -> float:
-        """Largest displacement from qa to qb of the surface points that may touch the real
-        cabinet (inside the nominal boxes grown by ``impact_distance``) at qa or qb (0 if none)."""
+        """Largest displacement from qa to qb of the surface points of the robot geoms that may
+        touch the real cabinet (that touch the nominal boxes grown by ``impact_distance``) at
+        qa or qb (0 if none)."""
+        geoms = np.union1d(self.pscene.geoms_touching_grown_cabinet(qa, self.impact_distance),
+                           self.pscene.geoms_touching_grown_cabinet(qb, self.impact_distance))
+        if geoms.size == 0:
+            return 0.0
+        near = self.pscene.points_of_geoms(geoms)
         Pa = self.pscene.surface_points(qa)
         Pb = self.pscene.surface_points(qb)
-        near = (self.pscene.obstacle_distance(Pa, self.impact_distance) < 0) | \
-               (self.pscene.obstacle_distance(Pb, self.impact_distance) < 0)
-        if not near.any():
-            return 0.0
         return float(np.linalg.norm(Pb[near] - Pa[near], axis=1).max())
 
     # ------------------------------------------------------------------ goals

@@ -46,6 +46,7 @@ class PlanningScene:
         self.point_link = np.concatenate(link_idx)
         self._q = None
         self._P: dict[bytes, np.ndarray] = {}  # surface points of the last few q (read-only)
+        self._hulls: dict[tuple, tuple] = {}   # inflate -> (model, data) of the grown cabinet
 
     def set_q(self, q):
         q = np.asarray(q, float)
@@ -70,19 +71,30 @@ class PlanningScene:
             self._P[key] = P
         return P
 
-    def obstacle_distance(self, P, inflate=(0.0, 0.0, 0.0)) -> np.ndarray:
-        """Distance (m) of each point of ``P`` (N x 3, world) to the nearest nominal cabinet box
-        grown by ``inflate`` (m, on each side, along the cabinet's x, y, z), negative inside;
-        exact for boxes, vectorised."""
-        grow = 2.0 * np.asarray(inflate, float)
-        T = self.scene.cabinet_transform(False)
-        Pc = (np.asarray(P, float) - T[:3, 3]) @ T[:3, :3]  # cabinet frame
-        best = np.full(len(Pc), np.inf)
-        for box in self.scene.boxes:
-            d = np.abs(Pc - box.pos) - (box.size + grow) / 2
-            outside = np.linalg.norm(np.maximum(d, 0.0), axis=1)
-            best = np.minimum(best, outside + np.minimum(d.max(axis=1), 0.0))
-        return best
+    def geoms_touching_grown_cabinet(self, q, inflate) -> np.ndarray:
+        """Robot geom ids that touch the nominal cabinet with every box grown by ``inflate`` (m,
+        on each side along the cabinet's x, y, z): the geoms that may touch the real cabinet
+        within its pose uncertainty. MuJoCo's narrow phase on a second model (meshes as convex
+        hulls, exact for faces between vertices)."""
+        key = tuple(float(v) for v in inflate)
+        if key not in self._hulls:
+            sm = build_scene(self.robot, replace(self.scene, bands=[]), apply_pose_error=False)
+            for g in sm.geom_object:
+                sm.model.geom_size[g] += np.asarray(key)
+                sm.model.geom_rbound[g] += float(np.linalg.norm(key))
+                sm.model.geom_aabb[g, 3:] += np.asarray(key)
+            self._hulls[key] = (sm, mujoco.MjData(sm.model))
+        sm, d = self._hulls[key]
+        d.qpos[sm.qpos_adr] = np.asarray(q, float)
+        mujoco.mj_kinematics(sm.model, d)
+        mujoco.mj_collision(sm.model, d)
+        robot = [g for i in range(d.ncon) for g in (d.contact[i].geom[0], d.contact[i].geom[1])
+                 if g in sm.geom_link]
+        return np.unique(np.array(robot, dtype=int))
+
+    def points_of_geoms(self, geoms) -> np.ndarray:
+        """Mask of the surface points that belong to ``geoms``."""
+        return np.isin(self._pt_geom, geoms)
 
     def in_collision(self, q) -> bool:
         """Robot against the nominal cabinet (closer than the collision margin counts)."""

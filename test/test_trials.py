@@ -1,0 +1,98 @@
+"""The randomized trials tool: variants inside the documented ranges, and three variants run
+through the whole pipeline (every node, lockstep) and judged from the ground truth in their bags."""
+import json
+import math
+import subprocess
+import sys
+from dataclasses import asdict
+
+import numpy as np
+import pytest
+import yaml
+
+from contact_aware_bringup import trials
+from contact_aware_bringup.processes import ros_env
+from franka_sim_bridge.config import config_dir, load_robot, load_scene
+
+BANDS = ["band_low", "band_high"]
+# Three of the 50 variants of seed 1, among the fastest: 1 finds no plan in mode BELOW (the arm
+# must hold still, safe), 2 and 4 reach the goal through the bands.
+CI_VARIANTS = "1,2,4"
+
+
+def test_variants_are_reproducible_inside_the_ranges_and_valid_scenes(tmp_path):
+    a = trials.sample_variants(50, 1, BANDS)
+    assert [asdict(v) for v in a] == [asdict(v) for v in trials.sample_variants(50, 1, BANDS)]
+    assert [asdict(v) for v in a] != [asdict(v) for v in trials.sample_variants(50, 2, BANDS)]
+    R = trials.RANGES
+    for v in a:
+        for b in BANDS:
+            assert R["band_stiffness"][0] <= v.band_stiffness[b] <= R["band_stiffness"][1]
+            assert R["band_rest_fraction"][0] <= v.band_rest_fraction[b] <= R["band_rest_fraction"][1]
+            assert R["band_height"][b][0] <= v.band_height[b] <= R["band_height"][b][1]
+        assert max(abs(v.pose_error[0]), abs(v.pose_error[1])) <= R["pose_error_xy"]
+        assert abs(v.pose_error[2]) <= R["pose_error_yaw"]
+        for d, (lo, hi) in zip(v.goal_offset, R["goal_offset"]):
+            assert lo <= d <= hi
+        assert v.force_limit in R["force_limit"] and v.plan_mode in R["plan_mode"]
+    # log-uniform stiffness: both decades are sampled
+    ks = np.array([v.band_stiffness["band_low"] for v in a])
+    assert (ks < 200).sum() > 5 and (ks > 400).sum() > 5
+    base = yaml.safe_load((config_dir() / "scenes" / "stowing.yaml").read_text())
+    nominal = load_scene("stowing")
+    for v in a[:10]:
+        path = tmp_path / f"v{v.index}.yaml"
+        path.write_text(yaml.safe_dump(trials.variant_scene(base, v)))
+        s = load_scene(str(path))  # every variant is a valid scene
+        np.testing.assert_allclose(s.goal.position - nominal.goal.position, v.goal_offset)
+        np.testing.assert_allclose(s.pose_error[[0, 1, 5]], v.pose_error)
+        for b in s.bands:
+            assert b.stiffness == pytest.approx(v.band_stiffness[b.name])
+            assert b.rest_length == pytest.approx(v.band_rest_fraction[b.name] * b.anchor_distance)
+            assert b.start[2] == b.end[2] == pytest.approx(v.band_height[b.name])
+
+
+@pytest.fixture(scope="module")
+def trial_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("trials")
+    p = subprocess.run([sys.executable, "-m", "contact_aware_bringup.trials", "--n", "50", "--seed", "1",
+                        "--only", CI_VARIANTS, "--out", str(out)], env=ros_env(), capture_output=True, text=True,
+                       timeout=2400)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    return out, json.loads((out / "trials.json").read_text()), p.stdout
+
+
+def test_ci_variants_are_safe_by_the_ground_truth_in_their_bags(trial_run):
+    out, doc, stdout = trial_run
+    runs = doc["runs"]
+    assert [r["index"] for r in runs] == [int(i) for i in CI_VARIANTS.split(",")]
+    for r in runs:
+        v = r["verdict"]
+        assert v["safe"], (r["label"], v["reasons"], stdout[-3000:])
+        assert v["commands"] > 500 and v["bad_commands"] == 0 and not v["sim_fault"]
+        assert v["peak_force"] <= 1.1 * r["variant"]["force_limit"]
+        # a run that the nodes call a success is one by the ground truth, too
+        if r["reported_success"]:
+            assert v["success"], v["reasons"]
+    assert any(r["verdict"]["success"] for r in runs)
+    assert (out / "trials.csv").read_text().count("\n") == len(runs) + 1
+    assert (out / "trials.png").stat().st_size > 1000
+    t = doc["totals"]["qp"]
+    assert t["runs"] == 3 and t["safe"] == 3
+
+
+def test_the_judge_fails_a_run_above_the_limit_or_away_from_the_goal(trial_run):
+    _, doc, _ = trial_run
+    r = max(doc["runs"], key=lambda r: r["verdict"]["peak_force"])
+    peak = r["verdict"]["peak_force"]
+    assert peak > 1.0
+    from pathlib import Path
+
+    bag = Path(r["run_dir"]) / "run.mcap"
+    scene = load_scene(str(Path(r["run_dir"]) / "scene.yaml"))
+    robot = load_robot(scene.robot)
+    tight = trials.judge(bag, scene.goal.position, peak / 1.5, robot)  # the same run, a lower f_max
+    assert not tight.safe and not tight.success and tight.samples_above > 0
+    assert tight.peak_force == pytest.approx(peak)
+    far = trials.judge(bag, scene.goal.position + np.array([0.0, 0.0, 0.05]), 1e6, robot)
+    assert far.safe and not far.success and math.isfinite(far.final_error) and far.final_error > 0.03
