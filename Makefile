@@ -3,7 +3,9 @@ SHELL := /bin/bash
 ENV := source scripts/env.sh &&
 PYTEST_ARGS ?=
 
-.PHONY: setup demo test bench clean
+TRIALS_ARGS ?=
+
+.PHONY: setup demo test trials bench clean
 
 setup:
 	@bash scripts/setup.sh
@@ -13,6 +15,9 @@ demo: setup
 
 test: setup
 	@$(ENV) export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST && python -m pytest -p no:cacheprovider $(PYTEST_ARGS)
+
+trials: setup
+	@$(ENV) python -m contact_aware_bringup.trials $(TRIALS_ARGS)
 
 bench: setup
 	@$(ENV) python -m franka_sim_bridge.benchmark $(BENCH_ARGS) && python -m contact_aware_control.benchmark && python -m contact_aware_planning.benchmark

@@ -26,6 +26,7 @@ setup(
             "demo = contact_aware_bringup.demo:main",
             "report = contact_aware_bringup.report:main",
             "control_stack = contact_aware_bringup.control_stack:main",
+            "trials = contact_aware_bringup.trials:main",
         ],
     },
 )

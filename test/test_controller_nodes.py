@@ -68,7 +68,11 @@ def test_plain_baseline_exceeds_the_limit_over_dds(probe, stack):
     wait_ready(probe, procs)
     res = execute(probe, trajectory_msg(R.joint_names, [0.0, 2.0], [R.home, sweep(1.0)]), goal_tolerance=0.05)
     assert peak_force(contacts, ["band"]) > 3 * f_max
-    assert res.error_code in (RES.SUCCESS, RES.STUCK)
+    # the arm got there, but over a broken limit: never a SUCCESS
+    assert res.error_code in (RES.FORCE_LIMIT_EXCEEDED, RES.STUCK), (res.error_code, res.message)
+    assert res.limit_violated and res.max_contact_force > 1.1 * f_max
+    if res.error_code == RES.FORCE_LIMIT_EXCEEDED:
+        assert "above" in res.message and res.final_error < 0.05
 
 
 def test_free_space_tracking_and_bad_goals(probe, stack):
