@@ -96,3 +96,18 @@ def test_the_judge_fails_a_run_above_the_limit_or_away_from_the_goal(trial_run):
     assert tight.peak_force == pytest.approx(peak)
     far = trials.judge(bag, scene.goal.position + np.array([0.0, 0.0, 0.05]), 1e6, robot)
     assert far.safe and not far.success and math.isfinite(far.final_error) and far.final_error > 0.03
+
+
+def test_demo_variants_reproduce_the_demo_scene(tmp_path):
+    base = yaml.safe_load((config_dir() / "scenes" / "stowing.yaml").read_text())
+    nominal = load_scene("stowing")
+    vs = trials.demo_variants(nominal, range(3))
+    assert [v.planner_seed for v in vs] == [0, 1, 2] and all(v.force_limit == 15.0 for v in vs)
+    path = tmp_path / "demo.yaml"
+    path.write_text(yaml.safe_dump(trials.variant_scene(base, vs[1])))
+    s = load_scene(str(path))
+    np.testing.assert_allclose(s.pose_error, nominal.pose_error)
+    np.testing.assert_allclose(s.goal.position, nominal.goal.position)
+    for a, b in zip(s.bands, nominal.bands):
+        assert (a.stiffness, a.rest_length) == pytest.approx((b.stiffness, b.rest_length))
+        np.testing.assert_allclose(a.start, b.start)

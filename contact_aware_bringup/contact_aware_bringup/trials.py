@@ -108,6 +108,20 @@ def sample_variants(n: int, seed: int, band_names) -> list[Variant]:
     return out
 
 
+def demo_variants(base_scene, seeds) -> list[Variant]:
+    """The demo's own runs as variants: the base scene unchanged (its bands, its cabinet pose
+    error, its goal), the demo's defaults (f_max 15 N, mode below), planner seeds ``seeds``."""
+    out = []
+    e = base_scene.pose_error
+    for i, seed in enumerate(seeds):
+        out.append(Variant(
+            i, {b.name: float(b.stiffness) for b in base_scene.bands},
+            {b.name: float(b.rest_length / b.anchor_distance) for b in base_scene.bands},
+            {b.name: float(b.start[2]) for b in base_scene.bands},
+            [float(e[0]), float(e[1]), float(e[5])], [0.0, 0.0, 0.0], 15.0, "below", int(seed)))
+    return out
+
+
 def variant_scene(base: dict, v: Variant) -> dict:
     """The base scene file's content with the variant applied (a new mapping)."""
     s = copy.deepcopy(base)
@@ -336,6 +350,9 @@ def main(argv=None):
     ap.add_argument("--only", default="", help="comma-separated trial indices to run (of the n sampled)")
     ap.add_argument("--out", default=None, help="output directory (default runs/trials-<date-time>)")
     ap.add_argument("--timeout", type=float, default=420.0, help="wall-time limit per run, s")
+    ap.add_argument("--demo-seeds", type=int, default=0,
+                    help="instead of sampled variants: the demo's own scene and defaults for planner seeds "
+                         "0..N-1")
     ap.add_argument("--ranges", action="store_true", help="print the sampling ranges and exit")
     a = ap.parse_args(argv)
     if a.ranges:
@@ -352,7 +369,11 @@ def main(argv=None):
     base_scene = load_scene(str(base_file))
     if base_scene.goal is None:
         ap.error(f"scene {a.scene} has no goal")
-    variants = sample_variants(a.n, a.seed, [b.name for b in base_scene.bands])
+    if a.demo_seeds > 0:
+        a.n = a.demo_seeds
+        variants = demo_variants(base_scene, range(a.demo_seeds))
+    else:
+        variants = sample_variants(a.n, a.seed, [b.name for b in base_scene.bands])
     if only:
         bad = sorted(i for i in only if not 0 <= i < a.n)
         if bad:
