@@ -164,16 +164,24 @@ class ContactAwareQP:
         self._solvers: dict[int, object] = {}
         self._warm: dict[int, bool] = {}
 
-    def _solver(self, m):
-        if m not in self._solvers:
-            P = _Problem(self.n, m)
-            qp = proxsuite.proxqp.dense.QP(P.nx, P.A.shape[0], P.C.shape[0])
-            qp.settings.eps_abs = 1e-8
-            qp.settings.eps_rel = 0.0
-            qp.settings.max_iter = self.max_iter
-            qp.settings.verbose = False
-            qp.settings.compute_timings = False
-            self._problems[m], self._solvers[m], self._warm[m] = P, qp, False
+    def _new_solver(self, P):
+        qp = proxsuite.proxqp.dense.QP(P.nx, P.A.shape[0], P.C.shape[0])
+        qp.settings.eps_abs = 1e-8
+        qp.settings.eps_rel = 0.0
+        # proxsuite's default infeasibility tolerance (1e-4) declared feasible problems of a
+        # band touching two links PRIMAL_INFEASIBLE (checked against an LP feasibility test
+        # on a recorded tick); the problems here are well scaled, so a strict one is safe
+        qp.settings.eps_primal_inf = 1e-9
+        qp.settings.eps_dual_inf = 1e-9
+        qp.settings.max_iter = self.max_iter
+        qp.settings.verbose = False
+        qp.settings.compute_timings = False
+        return qp
+
+    def _solver(self, m, fresh=False):
+        if m not in self._solvers or fresh:
+            P = self._problems.get(m) or _Problem(self.n, m)
+            self._problems[m], self._solvers[m], self._warm[m] = P, self._new_solver(P), False
         return self._problems[m], self._solvers[m]
 
     def hold(self, q_cmd, msg, t0) -> QPResult:
@@ -210,6 +218,8 @@ class ContactAwareQP:
         # another presses); the QP is then primal infeasible. The force bound itself always has
         # its slack, so the second solve drops f' >= 0 rather than holding the arm in place.
         for f_release in (self.f_release, float("inf")):
+            if f_release != self.f_release:
+                P, qp = self._solver(m, fresh=True)  # a failed solver's state is not reused
             self._assemble(P, q, q_cmd, q_ref, contacts, f_max, f_release, lo, hi)
             if self._warm[m] and f_release == self.f_release:
                 qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT

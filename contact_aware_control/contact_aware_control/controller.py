@@ -2,9 +2,7 @@
 
 Knows nothing of topics: the node feeds it states and contacts and publishes what it returns.
 The command never leaves the joint limits, never moves more than the step bound per tick, and
-holds the last command when an input is missing, stale or not finite. When the control law
-fails while the arm is in contact, the command complies: it goes to the measured position, so
-the joint impedance stops pressing on the contacts.
+holds the last command when an input is missing, stale or not finite.
 """
 from __future__ import annotations
 
@@ -178,12 +176,6 @@ class ControllerCore:
         res = self.law.command(q, self.q_cmd, self.aim(t, q_ref), terms, f_bound)
         self._pred = ({k: float(f) for k, f in zip(keys, res.f_pred)} if len(res.f_pred) == len(keys) else {})
         q_next = res.q_cmd
-        if res.status != 0 and contacts:
-            # The law failed with the arm in contact: holding the last command would keep
-            # pressing with the impedance spring Kq (q_cmd - q). Comply instead: the command goes
-            # to the measured position (within the step bound), so the arm stops pushing and
-            # yields to the contacts, while it does not move on.
-            q_next = np.where(np.isfinite(q), q, self.q_cmd)
         # last line of defence: limits and step bound, whatever the law returned
         if not np.all(np.isfinite(q_next)):
             q_next = self.q_cmd.copy()
