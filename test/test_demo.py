@@ -157,6 +157,6 @@ def test_a_failed_plan_is_reported_and_nothing_moves(tmp_path):
     # the arm held its start: the final pose is the first one of the bag
     poses = [m.message.pose.position for m in bag.messages(tmp_path / "run" / "run.mcap",
                                                            topics={"/franka_robot_state_broadcaster/current_pose"})]
-    assert len(poses) > 10
+    assert len(poses) >= 2  # lockstep: how many depends on how long the failed plan took
     assert np.linalg.norm([poses[-1].x - poses[0].x, poses[-1].y - poses[0].y, poses[-1].z - poses[0].z]) < 1e-3
     assert (tmp_path / "run" / "report" / "report.txt").is_file()

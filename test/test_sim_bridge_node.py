@@ -109,7 +109,7 @@ def test_malformed_commands_are_rejected_and_last_valid_kept(probe, launch):
     for b in bad:
         pub.publish(Float64MultiArray(data=b))
         time.sleep(0.05)
-    t_end = stamp(js[-1]) + 1.5
+    t_end = stamp(js[-1]) + 3.0  # 10 time constants of the wrist's impedance (Dq / Kq = 0.3 s)
     assert probe.wait_for(lambda: stamp(js[-1]) > t_end, 60)
     np.testing.assert_allclose(js[-1].position, good, atol=2e-3)
     assert all(math.isfinite(v) for v in js[-1].position)
