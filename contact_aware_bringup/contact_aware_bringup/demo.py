@@ -218,7 +218,7 @@ def run(a, stop: threading.Event) -> int:
                                     "limit_violated": bool(er.limit_violated), "qp_failures": int(er.qp_failures)}
             say(f"execution: {er.message or er.error_code} after {er.duration:.1f} s, final joint error "
                 f"{er.final_error:.4f} rad")
-            time.sleep(1.0)  # let the last states reach the monitor and the recorder
+        time.sleep(1.0)  # let the last states (held, after a failed plan) reach the monitor and the recorder
     except Interrupted:
         summary["interrupted"] = True
         say("interrupted: cancelling and stopping every process")
