@@ -123,8 +123,9 @@ def test_cancel_stops_planning(planner):
 
 
 def test_deterministic_for_a_seed(planner):
-    a = planner.plan(ROBOT.home, request(ABOVE, 4))
-    b = ReachPlanner(ROBOT, SCENE).plan(ROBOT.home, request(ABOVE, 4))  # a fresh planner
+    # a generous time limit: the result of a seed must not depend on the machine's load
+    a = planner.plan(ROBOT.home, request(ABOVE, 4, time_limit=40.0))
+    b = ReachPlanner(ROBOT, SCENE).plan(ROBOT.home, request(ABOVE, 4, time_limit=40.0))  # a fresh planner
     assert a.code == b.code == SUCCESS and a.iterations == b.iterations
     np.testing.assert_allclose(a.positions, b.positions, atol=1e-9)  # same plan, to rounding
 
