@@ -1,4 +1,4 @@
-"""Contact-aware control QP (DESIGN.md section 1), solved every control tick with proxsuite.
+"""Contact-aware control QP (Li, Zamora, Zheng, Coros, "Embracing Safe Contacts with Contact-aware Planning and Control"), solved every control tick with proxsuite.
 
 Decision variables, written as increments from the current tick so that the solver's absolute
 tolerance is a tolerance on motion, not on absolute angles::

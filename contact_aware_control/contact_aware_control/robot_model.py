@@ -2,7 +2,7 @@
 
 ROS-free. The example-robot-data URDF is loaded with pinocchio, the finger joints are locked, and
 joints/frames are renamed for FR3 as in ``config/robots/fr3.yaml``. The reduced contact Jacobian
-of DESIGN.md is ``Ju_i = n_i^T J(q, p_i)`` (1 x 7), with ``J(q, p)`` the translational Jacobian
+of the paper (Li et al., "Embracing Safe Contacts with Contact-aware Planning and Control") is ``Ju_i = n_i^T J(q, p_i)`` (1 x 7), with ``J(q, p)`` the translational Jacobian
 of the point ``p`` (world = base frame) moving with link ``l_i``.
 """
 from __future__ import annotations

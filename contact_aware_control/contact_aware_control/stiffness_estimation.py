@@ -1,4 +1,4 @@
-"""Online contact-stiffness identification (DESIGN.md section 1), ROS-free.
+"""Online contact-stiffness identification (Li, Zamora, Zheng, Coros, "Embracing Safe Contacts with Contact-aware Planning and Control"), ROS-free.
 
 Per contact, recursive least squares on the compliance form of the linear contact model
 

@@ -1,4 +1,4 @@
-"""Simplified elastic-band model (DESIGN.md section 1), ROS-free.
+"""Simplified elastic-band model (Li, Zamora, Zheng, Coros, "Embracing Safe Contacts with Contact-aware Planning and Control"), ROS-free.
 
 A band ``(b0, b1, d_b, L)`` in interaction mode ``sigma`` (1: the robot is above the band, which
 wraps under it; 2: below, the band wraps over it). Only the part of the robot that has crossed

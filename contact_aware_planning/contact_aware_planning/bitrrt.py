@@ -1,4 +1,4 @@
-"""Contact-aware BiTRRT as an OMPL planner (DESIGN.md section 1), ROS-free.
+"""Contact-aware BiTRRT as an OMPL planner (Li, Zamora, Zheng, Coros, "Embracing Safe Contacts with Contact-aware Planning and Control"), ROS-free.
 
 OMPL's Python bindings do not ship TRRT/BiTRRT, so this is a subclass of OMPL's Python
 ``Planner``, working on OMPL's state space, space information, problem definition and

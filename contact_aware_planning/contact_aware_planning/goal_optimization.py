@@ -1,4 +1,4 @@
-"""Null-space goal optimisation (DESIGN.md section 1), ROS-free.
+"""Null-space goal optimisation (Li, Zamora, Zheng, Coros, "Embracing Safe Contacts with Contact-aware Planning and Control"), ROS-free.
 
 From an IK solution of the end-effector goal, move in the null space of the end-effector task to
 lower the band deformation:

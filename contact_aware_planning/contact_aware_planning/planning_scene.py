@@ -47,6 +47,7 @@ class PlanningScene:
         self._q = None
         self._P: dict[bytes, np.ndarray] = {}  # surface points of the last few q (read-only)
         self._hulls: dict[tuple, tuple] = {}   # inflate -> (model, data) of the grown cabinet
+        self._near: dict[tuple, np.ndarray] = {}  # the last few answers of geoms_touching_grown_cabinet
 
     def set_q(self, q):
         q = np.asarray(q, float)
@@ -77,6 +78,10 @@ class PlanningScene:
         within its pose uncertainty. MuJoCo's narrow phase on a second model (meshes as convex
         hulls, exact for faces between vertices)."""
         key = tuple(float(v) for v in inflate)
+        qkey = (key, np.asarray(q, float).tobytes())
+        hit = self._near.get(qkey)
+        if hit is not None:  # a motion check asks for each piece's end and the next one's start
+            return hit
         if key not in self._hulls:
             sm = build_scene(self.robot, replace(self.scene, bands=[]), apply_pose_error=False)
             for g in sm.geom_object:
@@ -90,7 +95,11 @@ class PlanningScene:
         mujoco.mj_collision(sm.model, d)
         robot = [g for i in range(d.ncon) for g in (d.contact[i].geom[0], d.contact[i].geom[1])
                  if g in sm.geom_link]
-        return np.unique(np.array(robot, dtype=int))
+        out = np.unique(np.array(robot, dtype=int))
+        if len(self._near) >= 4:
+            del self._near[next(iter(self._near))]
+        self._near[qkey] = out
+        return out
 
     def points_of_geoms(self, geoms) -> np.ndarray:
         """Mask of the surface points that belong to ``geoms``."""

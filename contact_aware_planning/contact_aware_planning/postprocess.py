@@ -47,18 +47,23 @@ def time_parameterize(path, dq_max, velocity_scale=0.5, min_segment=0.05):
     """Returns (times, positions, velocities) within ``velocity_scale * dq_max``."""
     path = [np.asarray(q, float) for q in path]
     v = np.asarray(dq_max, float) * velocity_scale
-    times, vels = [0.0], [np.zeros_like(path[0])]
+    times = [0.0]
     for a, b in zip(path[:-1], path[1:]):
-        dt = max(min_segment, float(np.max(np.abs(b - a) / v)))
-        times.append(times[-1] + dt)
-        vels.append((b - a) / dt)
-    vels[-1] = np.zeros_like(path[0])
-    # interior velocities: average of the adjacent segments (bounded by both)
-    for k in range(1, len(path) - 1):
-        s1 = (path[k] - path[k - 1]) / (times[k] - times[k - 1])
-        s2 = (path[k + 1] - path[k]) / (times[k + 1] - times[k])
-        vels[k] = np.where(np.sign(s1) == np.sign(s2), 0.5 * (s1 + s2), 0.0)
-    return np.array(times), np.array(path), np.array(vels)
+        times.append(times[-1] + max(min_segment, float(np.max(np.abs(b - a) / v))))
+    times, path = np.array(times), np.array(path)
+    return times, path, waypoint_velocities(times, path)
+
+
+def waypoint_velocities(times, qs):
+    """Velocity at each waypoint of a piecewise-linear path: zero at the ends and where a joint
+    reverses, else the average of the adjacent segments' (between the two, so within both
+    segments' speed bounds)."""
+    vel = np.zeros_like(qs)
+    for k in range(1, len(qs) - 1):
+        s1 = (qs[k] - qs[k - 1]) / (times[k] - times[k - 1])
+        s2 = (qs[k + 1] - qs[k]) / (times[k + 1] - times[k])
+        vel[k] = np.where(np.sign(s1) == np.sign(s2), 0.5 * (s1 + s2), 0.0)
+    return vel
 
 
 def impact_speed(f_max: float, impact_impedance: float) -> float:
@@ -111,9 +116,4 @@ def impact_safe_timing(times, path, near_displacement, v_impact, resolution=0.01
             out_dt.append(max(share, t_need))
     t = np.concatenate([[0.0], np.cumsum(out_dt)])
     qs = np.array(out_q)
-    vel = np.zeros_like(qs)
-    for k in range(1, len(qs) - 1):
-        s1 = (qs[k] - qs[k - 1]) / (t[k] - t[k - 1])
-        s2 = (qs[k + 1] - qs[k]) / (t[k + 1] - t[k])
-        vel[k] = np.where(np.sign(s1) == np.sign(s2), np.where(np.abs(s1) < np.abs(s2), s1, s2), 0.0)
-    return t, qs, vel
+    return t, qs, waypoint_velocities(t, qs)

@@ -1,4 +1,4 @@
-"""State validity and band state of a robot state in a mode (DESIGN.md section 1), ROS-free.
+"""State validity and band state of a robot state in a mode (Li, Zamora, Zheng, Coros, "Embracing Safe Contacts with Contact-aware Planning and Control"), ROS-free.
 
 A state is valid when the robot does not collide with the nominal cabinet, every band is within
 its length limit ``L <= L_max`` and only links of the allowed set touch a band. With several

@@ -1,4 +1,4 @@
-"""Topic names, QoS profiles and message helpers shared by every node (DESIGN.md section 3)."""
+"""Topic names, QoS profiles and message helpers shared by every node (README, "Architecture")."""
 from __future__ import annotations
 
 import os
@@ -43,7 +43,7 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
 
 
 def ensure_local_discovery():
-    """DDS discovery stays on this machine unless the user chose otherwise (DESIGN.md 6)."""
+    """DDS discovery stays on this machine unless the user chose otherwise (README, "Quick start")."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 

@@ -1,6 +1,6 @@
 """franka_sim_bridge: MuJoCo Franka simulator speaking the franka_ros2 driver's topics.
 
-Publishes (DESIGN.md section 3) ``/franka/joint_states`` every physics step, ``/joint_states``
+Publishes (README, "The simulator node") ``/franka/joint_states`` every physics step, ``/joint_states``
 at ``viewer_rate``, external joint torques, external wrench and end-effector pose, the
 ground-truth ``/sim/contacts`` (with the true normal stiffness of each contact: ``inf`` for the
 cabinet, the string model of ``FrankaSim.band_stiffness`` for a band), ``/sim/bands`` (length,
