@@ -13,6 +13,8 @@ stays feasible when a force already exceeds the limit, e.g. after an impact):
           C (f' - f) + Ju (q' - q) = 0                contact dynamics, compliance form
           0 <= f' - s <= f_max,   s >= 0              force bound (f' >= 0 only for
                                                       contacts pressing with f >= f_release)
+          s <= max(0, f - f_max)                      a contact at or above its bound is
+                                                      released, never pushed: f' <= f
           |q_cmd' - q_cmd| <= dq_max                  step bound (per tick)
           q_min <= q_cmd' <= q_max                    joint position limits
 
@@ -119,25 +121,31 @@ def add_contact_dynamics(P: _Problem, Kq, q, q_cmd, contacts):
         P.H[P.id, P.id] += 1e-9 * np.eye(m)
 
 
-def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_release):
+def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_release, cap_excess=True):
     """Inequalities 0 <= f + d - s <= f_max and s >= 0; objective w_s ||s||^2 + w_1 1^T s.
 
     The lower bound f' >= 0 keeps the model from predicting a pulling contact (with several
     nearly parallel contact rows the split of the force would otherwise be arbitrary, and a
     negative share would let the others exceed the limit). It is left out for contacts already
-    below ``f_release``, so that the arm can always leave a contact."""
+    below ``f_release``, so that the arm can always leave a contact.
+
+    The slack is capped at the contact's present excess, ``s <= max(0, f - f_max)``: a contact
+    that appears at or above its bound (an impact, a band that slid onto the link) may keep its
+    force for a tick but never grows (``f' <= f``), and the slack's cost releases it. Without
+    the cap (``cap_excess=False``, the relaxed retry) only the cost stands against pushing."""
     n, m = P.n, P.m
     for i, c in enumerate(contacts):
         row = n + i
         P.C[row, :] = 0.0
         P.C[row, 2 * n + i] = 1.0
         P.C[row, 2 * n + m + i] = -1.0
-        P.u[row] = (f_max if c.f_max is None else min(f_max, c.f_max)) - c.force
+        bound = f_max if c.f_max is None else min(f_max, c.f_max)
+        P.u[row] = bound - c.force
         P.l[row] = -c.force if c.force >= f_release else -1e20
         srow = n + m + i
         P.C[srow, :] = 0.0
         P.C[srow, 2 * n + m + i] = 1.0
-        P.l[srow], P.u[srow] = 0.0, 1e20
+        P.l[srow], P.u[srow] = 0.0, (max(0.0, c.force - bound) if cap_excess else 1e20)
     if m:
         P.H[P.is_, P.is_] += 2.0 * w_slack * np.eye(m)
         P.g[P.is_] += w_slack_linear
@@ -194,7 +202,8 @@ class ContactAwareQP:
         add_tracking(P, q_cmd, q_ref)
         add_smoothing(P, self.eps)
         add_contact_dynamics(P, self.Kq, q, q_cmd, contacts)
-        add_force_bound(P, contacts, f_max, self.w_slack, self.w_slack_linear, f_release)
+        add_force_bound(P, contacts, f_max, self.w_slack, self.w_slack_linear, f_release,
+                        cap_excess=f_release == self.f_release)
         P.l[:self.n], P.u[:self.n] = lo, hi
 
     def solve(self, q, q_cmd, q_ref, contacts: list[ContactTerm], f_max: float) -> QPResult:
@@ -215,8 +224,8 @@ class ContactAwareQP:
         P, qp = self._solver(m)
         # With several contacts the non-negativity f' >= 0 of pressing contacts can contradict
         # the contact model within the step bound (the model predicts one contact unloading while
-        # another presses); the QP is then primal infeasible. The force bound itself always has
-        # its slack, so the second solve drops f' >= 0 rather than holding the arm in place.
+        # another presses); the QP is then primal infeasible. The second solve drops f' >= 0 and
+        # the cap on the slack (the force bound keeps its slack) rather than holding the arm.
         for f_release in (self.f_release, float("inf")):
             if f_release != self.f_release:
                 P, qp = self._solver(m, fresh=True)  # a failed solver's state is not reused

@@ -15,6 +15,7 @@ from franka_sim_bridge.config import RobotConfig
 
 from .control_laws import LAWS
 from .control_qp import ContactTerm, QPResult
+from .stiffness_estimation import stiff_end
 from .robot_model import RobotModel
 from .trajectory import JointTrajectory
 
@@ -27,6 +28,7 @@ class ContactInput:
     force: float
     stiffness: float = math.nan   # N/m; inf rigid, nan unknown (treated rigid)
     object: str = ""
+    stiffness_variance: float = 0.0  # (N/m)^2 of the estimate; inf or nan: unknown (rigid)
 
 
 FEEDFORWARD_WINDOW = 0.05  # s, the reference velocity's forward difference
@@ -58,8 +60,15 @@ class TickOutput:
 class ControllerCore:
     def __init__(self, robot: RobotConfig, *, law="qp", rate=1000.0, velocity_scale=1.0,
                  f_max=10.0, force_margin=0.05, eps=1e-4, bias_rate=0.01, velocity_feedforward=True,
-                 restricted_link_force=2.0, model: RobotModel | None = None, **law_kw):
+                 restricted_link_force=2.0, stiffness_confidence=2.0, model: RobotModel | None = None,
+                 **law_kw):
         self.robot = robot
+        # The QP's contact model uses the stiff end of each estimate's interval, K + z sd(K) in
+        # compliance (stiffness_estimation.stiff_end): an underestimated stiffness would let the
+        # real force rise past the predicted one; an overestimated one only slows the approach.
+        if not (math.isfinite(stiffness_confidence) and stiffness_confidence >= 0):
+            raise ValueError("stiffness_confidence must be a finite number >= 0")
+        self.stiffness_confidence = float(stiffness_confidence)
         # Links outside band_contact_links (the fingers, the base links) must not push a band:
         # whatever the planner allowed, a contact of such a link with anything but a cabinet
         # part (RIGID_OBJECT_PREFIX) is bounded at restricted_link_force instead of f_max.
@@ -133,7 +142,7 @@ class ControllerCore:
         terms = []
         for c in contacts:
             Ju = self.model.reduced_jacobian(c.link, c.position, c.normal)
-            comp = compliance_of(c.stiffness)
+            comp = compliance_of(stiff_end(c.stiffness, c.stiffness_variance, self.stiffness_confidence))
             f = float(c.force)
             if q_contacts is not None and comp > MIN_COMPLIANCE:
                 f = max(0.0, f - float(Ju @ (q - q_contacts)) / comp)

@@ -75,6 +75,7 @@ class ControllerNode(Node):
         p("velocity_feedforward", True)  # aim ahead by the impedance lag Kq^-1 Dq dq_ref
         p("force_tolerance", 1.1)  # a measured force above this x f_max is a violation: no SUCCESS
         p("max_qp_failures", 5)    # consecutive QP failures that end the goal (QP_FAILED)
+        p("stiffness_confidence", 2.0)  # z: the QP uses the stiff end K + z sd(K) of each estimate
         p("restricted_link_force", 2.0)  # N, bound on a non-cabinet contact of a link outside band_contact_links
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         self.robot = load_robot(gp("robot"))
@@ -87,7 +88,8 @@ class ControllerNode(Node):
                                    velocity_scale=float(gp("velocity_scale")), eps=float(gp("eps")),
                                    force_margin=float(gp("force_margin")),
                                    velocity_feedforward=bool(gp("velocity_feedforward")),
-                                   restricted_link_force=float(gp("restricted_link_force")), **kw)
+                                   restricted_link_force=float(gp("restricted_link_force")),
+                                   stiffness_confidence=float(gp("stiffness_confidence")), **kw)
         self.force_tolerance = float(gp("force_tolerance"))
         self.max_qp_failures = int(gp("max_qp_failures"))
         if not (self.force_tolerance >= 1.0 and math.isfinite(self.force_tolerance)):

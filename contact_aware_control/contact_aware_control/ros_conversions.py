@@ -27,5 +27,6 @@ def contacts_from_msg(msg) -> list[ContactInput]:
         nn = np.linalg.norm(n)
         if not (np.all(np.isfinite(p)) and np.isfinite(c.force) and nn > 0.5):
             raise ValueError(f"malformed contact on '{c.link}'")
-        out.append(ContactInput(c.link, p, n / nn, max(0.0, float(c.force)), float(c.stiffness), c.object))
+        out.append(ContactInput(c.link, p, n / nn, max(0.0, float(c.force)), float(c.stiffness), c.object,
+                                float(c.stiffness_variance)))
     return out

@@ -88,3 +88,21 @@ def test_non_finite_input_holds_the_last_command(bad):
     r = solver.solve(args["q"], q_cmd, args["q_ref"], [c], 10.0)
     assert r.status == 1
     np.testing.assert_array_equal(r.q_cmd, q_cmd)
+
+
+@pytest.mark.parametrize("compliance", [1e-5, 1.0 / 300.0])
+def test_contact_above_the_bound_is_released_not_pushed(compliance):
+    """A contact that appears at twice the bound while the reference pushes into it: the
+    predicted force never rises, and the command moves the link out along the normal."""
+    solver = qp()
+    Ju = _ju()
+    q = ROBOT.home.copy()
+    f = 20.0
+    # the arm at rest against the contact: the command holds it there with Kq (q_cmd - q) = -Ju f
+    q_cmd = q - Ju * f / ROBOT.stiffness
+    q_ref = q - 0.05 * Ju / (Ju @ Ju)  # 5 cm deeper into the contact
+    r = solver.solve(q, q_cmd, q_ref, [ContactTerm(Ju, f, compliance)], 10.0)
+    assert r.status == 0, r.message
+    assert r.f_pred[0] <= f + 1e-6
+    assert r.f_pred[0] < f - 1e-3      # released
+    assert Ju @ (r.q_pred - q) > 0     # out of the contact (Ju points out along the normal)

@@ -1,0 +1,225 @@
+"""Stiffness estimation judged against the simulator's truth, replayed from bags (ROS-free).
+
+``python -m contact_aware_bringup.estimation RUN_DIR_OR_BAG ...`` reads each bag's ground-truth
+contacts (``/sim/contacts``: force, point, normal and the true normal stiffness of every contact)
+and joint states, feeds them to the estimator core (:class:`StiffnessEstimator`, the same object
+the ``stiffness_estimator`` node runs) tick by tick, and compares its estimate of every band
+contact with that contact's true stiffness. The replay is open loop (the arm moved as it did in
+the recorded run), so estimator variants can be compared on the same data.
+
+Figures, over the band contact samples with a force above ``--min-force``:
+
+* ``within2``: share of samples whose estimate is within a factor 2 of the truth;
+* ``median_ratio``: median of estimate / truth (a rigid estimate counts as +inf);
+* ``coverage``: share of samples whose truth lies inside the estimate's 2-sigma interval
+  (in compliance, ``c +- 2 sd``; the variance is honest when this is near 95 %);
+* ``rigid_rise_ms``: for cabinet contacts, the time after a contact appears until the estimate
+  is above 10 x the largest band stiffness of the run (0 when the estimate starts rigid).
+
+``--oracle`` adds a windowed least-squares reference on the same samples: for each sample the
+stiffness fitted over the centred window of the size (from ``ORACLE_WINDOWS``) that is best
+*for that sample in hindsight*. No causal estimator can do better than this from the same data
+with a window of those sizes; it shows how much of the truth's variation the data can follow.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from contact_aware_control.robot_model import RobotModel
+from contact_aware_control.stiffness_estimation import StiffnessEstimator
+from franka_sim_bridge import ros_interface as ri
+from franka_sim_bridge.config import load_robot
+
+from .bag import messages
+
+ORACLE_WINDOWS = (20, 50, 100, 200, 500)  # ticks
+RIGID_FACTOR = 10.0
+
+
+def bag_path(p) -> Path:
+    p = Path(p)
+    return p / "run.mcap" if p.is_dir() else p
+
+
+def recorded_ticks(bag):
+    """[(t, q, contacts)] with contacts [(link, object, point, normal, force, true_k)], one per
+    ground-truth message, paired with the joint state of the same stamp."""
+    states, contacts = {}, []
+    for m in messages(bag, topics={ri.JOINT_STATES, ri.SIM_CONTACTS}):
+        stamp = ri.seconds_from_stamp(m.message.header.stamp)
+        if m.topic == ri.JOINT_STATES:
+            states[round(stamp * 1e6)] = np.array(m.message.position, float)
+        else:
+            cs = [(c.link, c.object, np.array([c.position.x, c.position.y, c.position.z]),
+                   np.array([c.normal.x, c.normal.y, c.normal.z]), float(c.force), float(c.stiffness))
+                  for c in m.message.contacts]
+            contacts.append((stamp, cs))
+    out = []
+    for stamp, cs in contacts:
+        q = states.get(round(stamp * 1e6))
+        if q is not None:
+            out.append((stamp, q, cs))
+    return out
+
+
+def replay(ticks, robot, make_estimator=StiffnessEstimator):
+    """Runs the estimator over the recorded ticks. Returns samples per contact key
+    ``link/object``: arrays t, force, truth, estimate, variance, y (Ju dq per tick), f."""
+    model = RobotModel(robot)
+    est = make_estimator()
+    series = defaultdict(lambda: defaultdict(list))
+    for t, q, cs in ticks:
+        model.update(q)
+        Ju = [model.reduced_jacobian(link, p, n) for link, _, p, n, _, _ in cs]
+        ks = est.update(q, [(link, obj, p, f) for link, obj, p, _, f, _ in cs], lambda i: Ju[i])
+        for (link, obj, p, n, f, k_true), (k, var), J in zip(cs, ks, Ju):
+            s = series[f"{link}/{obj}"]
+            s["t"].append(t)
+            s["force"].append(f)
+            s["truth"].append(k_true)
+            s["estimate"].append(k)
+            s["variance"].append(var)
+            s["Ju"].append(J)
+            s["q"].append(q)
+    return {key: {k: np.array(v) for k, v in s.items()} for key, s in series.items()}
+
+
+def _segments(t, gap=0.0015):
+    """Index ranges of the contiguous stretches of a contact (a new contact after a gap)."""
+    breaks = np.flatnonzero(np.diff(t) > gap) + 1
+    edges = np.concatenate([[0], breaks, [len(t)]])
+    return list(zip(edges[:-1], edges[1:]))
+
+
+def oracle_stiffness(s, interval=10, windows=ORACLE_WINDOWS):
+    """Per sample, the windowed LS stiffness closest to the truth over ``windows`` (hindsight).
+
+    Within each contiguous stretch of a contact, the increments over ``interval`` ticks
+    ``y = Ju (q(k) - q(k-N))`` and ``phi = -(f(k) - f(k-N))`` (the estimator's own samples);
+    the LS stiffness of a window is ``sum(y phi) / sum(y^2)``, the best of the window sizes is
+    taken for each sample."""
+    n = len(s["t"])
+    best = np.full(n, np.nan)
+    N = interval
+    for a, b in _segments(s["t"]):
+        if b - a < N + 2:
+            continue
+        dq = s["q"][a + N:b] - s["q"][a:b - N]
+        y = np.einsum("ij,ij->i", s["Ju"][a + N:b], dq)
+        phi = -(s["force"][a + N:b] - s["force"][a:b - N])
+        yp, yy = np.concatenate([[0], np.cumsum(y * phi)]), np.concatenate([[0], np.cumsum(y * y)])
+        truth = s["truth"][a:b]
+        idx = np.arange(b - a) - N
+        for w in windows:
+            lo = np.clip(idx - w // 2, 0, len(y))
+            hi = np.clip(idx + w // 2, 0, len(y))
+            den = yy[hi] - yy[lo]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                k = np.where(den > 1e-14, (yp[hi] - yp[lo]) / den, np.nan)
+                k = np.where(k > 0, k, np.nan)
+                seg = best[a:b]
+                take = np.isfinite(k) & ~(np.abs(np.log(seg / truth)) <= np.abs(np.log(k / truth)))
+            seg[take] = k[take]
+    return best
+
+
+def figures(series, min_force=0.5, oracle=False):
+    """The figures of the module docstring over one run's replay."""
+    ratios, covered, oracle_ratios = [], [], []
+    band_k_max = 0.0
+    per_link = {}
+    for key, s in series.items():
+        if key.split("/", 1)[1].startswith("cabinet/"):
+            continue
+        ok = (s["force"] >= min_force) & np.isfinite(s["truth"]) & (s["truth"] > 0)
+        if not np.any(ok):
+            continue
+        band_k_max = max(band_k_max, float(np.max(s["truth"][ok])))
+        r = s["estimate"][ok] / s["truth"][ok]
+        c = np.where(np.isfinite(s["estimate"][ok]), 1.0 / s["estimate"][ok], 0.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sd_c = np.sqrt(np.maximum(s["variance"][ok], 0)) * c ** 2
+        sd_c = np.where(np.isfinite(sd_c), sd_c, np.inf)
+        cov = np.abs(1.0 / s["truth"][ok] - c) <= 2 * sd_c
+        ratios.append(r)
+        covered.append(cov)
+        per_link[key] = {"samples": int(ok.sum()),
+                         "within2": float(np.mean(np.abs(np.log(r)) <= math.log(2))),
+                         "median_ratio": float(np.median(r))}
+        if oracle:
+            oracle_ratios.append(oracle_stiffness(s)[ok] / s["truth"][ok])
+    out = {"band_samples": 0, "per_link": per_link}
+    if ratios:
+        r = np.concatenate(ratios)
+        out.update(band_samples=int(len(r)), within2=float(np.mean(np.abs(np.log(r)) <= math.log(2))),
+                   median_ratio=float(np.median(r)), coverage=float(np.mean(np.concatenate(covered))))
+    if oracle_ratios:
+        o = np.concatenate(oracle_ratios)
+        out["oracle_within2"] = float(np.mean(np.abs(np.log(o)) <= math.log(2)))
+        out["oracle_median_ratio"] = float(np.nanmedian(o))
+    rises = []
+    for key, s in series.items():
+        if not key.split("/", 1)[1].startswith("cabinet/"):
+            continue
+        for a, b in _segments(s["t"]):
+            above = np.flatnonzero(s["estimate"][a:b] > RIGID_FACTOR * max(band_k_max, 1.0))
+            rises.append(1e3 * (s["t"][a + above[0]] - s["t"][a]) if len(above) else math.inf)
+    if rises:
+        out["rigid_rise_ms_max"] = float(max(rises))
+    return out
+
+
+def pooled(results):
+    """Sample-weighted totals over runs."""
+    n = sum(r["band_samples"] for r in results)
+    tot = {"runs": len(results), "band_samples": n}
+    for k in ("within2", "coverage", "oracle_within2"):
+        w = [(r[k], r["band_samples"]) for r in results if k in r]
+        if w:
+            tot[k] = sum(v * m for v, m in w) / max(sum(m for _, m in w), 1)
+    med = [r["median_ratio"] for r in results if "median_ratio" in r]
+    if med:
+        tot["median_of_run_medians"] = float(np.median(med))
+    rise = [r["rigid_rise_ms_max"] for r in results if "rigid_rise_ms_max" in r]
+    if rise:
+        tot["rigid_rise_ms_max"] = max(rise)
+    return tot
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", help="run directories (with run.mcap) or bag files")
+    ap.add_argument("--robot", default="panda")
+    ap.add_argument("--min-force", type=float, default=0.5)
+    ap.add_argument("--oracle", action="store_true")
+    ap.add_argument("--json", type=Path)
+    a = ap.parse_args(argv)
+    robot = load_robot(a.robot)
+    results = []
+    for run in a.runs:
+        bag = bag_path(run)
+        if not bag.exists():
+            print(f"{run}: no bag", file=sys.stderr)
+            continue
+        f = figures(replay(recorded_ticks(bag), robot), a.min_force, a.oracle)
+        f["run"] = str(run)
+        results.append(f)
+        line = " ".join(f"{k} {f[k]:.3g}" for k in ("band_samples", "within2", "median_ratio", "coverage",
+                                                    "oracle_within2", "rigid_rise_ms_max") if k in f)
+        print(f"{run}: {line}", flush=True)
+    tot = pooled(results)
+    print("total: " + " ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in tot.items()))
+    if a.json:
+        a.json.write_text(json.dumps({"runs": results, "total": tot}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
