@@ -20,6 +20,9 @@ Figures, over the band contact samples with a force above ``--min-force``:
 stiffness fitted over the centred window of the size (from ``ORACLE_WINDOWS``) that is best
 *for that sample in hindsight*. No causal estimator can do better than this from the same data
 with a window of those sizes; it shows how much of the truth's variation the data can follow.
+
+``--online`` judges instead the estimates the node published during the run (closed loop), and
+adds ``time_at_bound``: the share of the execution's ticks with a force at >= 0.9 f_max.
 """
 from __future__ import annotations
 
@@ -33,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from contact_aware_control.robot_model import RobotModel
+from contact_aware_msgs.msg import ControllerStatus
 from contact_aware_control.stiffness_estimation import StiffnessEstimator
 from franka_sim_bridge import ros_interface as ri
 from franka_sim_bridge.config import load_robot
@@ -187,10 +191,61 @@ def pooled(results):
     med = [r["median_ratio"] for r in results if "median_ratio" in r]
     if med:
         tot["median_of_run_medians"] = float(np.median(med))
+    tab = [r["time_at_bound"] for r in results if "time_at_bound" in r]
+    if tab:
+        tot["median_time_at_bound"] = float(np.median(tab))
     rise = [r["rigid_rise_ms_max"] for r in results if "rigid_rise_ms_max" in r]
     if rise:
         tot["rigid_rise_ms_max"] = max(rise)
     return tot
+
+
+def online_figures(bag, min_force=0.5, at_bound=0.9):
+    """The figures of the module docstring for the estimates the estimator node published
+    during the run (``/contacts/estimated``, paired with ``/sim/contacts`` by stamp, link and
+    object), and the time spent at the bound: the share of the execution's ground-truth ticks
+    whose largest force is at least ``at_bound`` x the force limit (from the controller's
+    status)."""
+    truth, est = {}, {}
+    f_max, tracking = math.nan, []
+    for m in messages(bag, topics={ri.SIM_CONTACTS, ri.CONTACTS_ESTIMATED, ri.CONTROLLER_STATUS}):
+        msg = m.message
+        if m.topic == ri.CONTROLLER_STATUS:
+            if msg.force_limit > 0:
+                f_max = msg.force_limit
+            tracking.append((ri.seconds_from_stamp(msg.header.stamp), msg.mode == ControllerStatus.MODE_TRACKING))
+            continue
+        stamp = round(ri.seconds_from_stamp(msg.header.stamp) * 1e6)
+        d = truth if m.topic == ri.SIM_CONTACTS else est
+        d[stamp] = {(c.link, c.object): (float(c.force), float(c.stiffness), float(c.stiffness_variance))
+                    for c in msg.contacts}
+    ratio, covered = [], []
+    per_link = defaultdict(list)
+    for stamp, cs in est.items():
+        for key, (_, k, var) in cs.items():
+            tr = truth.get(stamp, {}).get(key)
+            if tr is None or key[1].startswith("cabinet/") or tr[0] < min_force or not (tr[1] > 0):
+                continue
+            if not math.isfinite(tr[1]):
+                continue
+            ratio.append(k / tr[1])
+            per_link[f"{key[0]}/{key[1]}"].append(k / tr[1])
+            covered.append(abs(k - tr[1]) <= 2 * math.sqrt(var) if math.isfinite(var) else math.isinf(k))
+    out = {"band_samples": len(ratio)}
+    if ratio:
+        r = np.array(ratio)
+        out.update(within2=float(np.mean(np.abs(np.log(r)) <= math.log(2))), median_ratio=float(np.median(r)),
+                   coverage=float(np.mean(covered)),
+                   per_link={k: {"samples": len(v), "median_ratio": float(np.median(v)),
+                                 "within2": float(np.mean(np.abs(np.log(v)) <= math.log(2)))}
+                             for k, v in per_link.items()})
+    spans = [t for t, on in tracking if on]
+    if spans and math.isfinite(f_max):
+        t0, t1 = min(spans), max(spans)
+        ticks = [max((c[0] for c in cs.values()), default=0.0) for st, cs in truth.items() if t0 <= st * 1e-6 <= t1]
+        if ticks:
+            out["time_at_bound"] = float(np.mean(np.array(ticks) >= at_bound * f_max))
+    return out
 
 
 def main(argv=None):
@@ -199,6 +254,8 @@ def main(argv=None):
     ap.add_argument("--robot", default="panda")
     ap.add_argument("--min-force", type=float, default=0.5)
     ap.add_argument("--oracle", action="store_true")
+    ap.add_argument("--online", action="store_true",
+                    help="judge the estimates recorded in the bags instead of replaying the estimator")
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
     robot = load_robot(a.robot)
@@ -208,11 +265,15 @@ def main(argv=None):
         if not bag.exists():
             print(f"{run}: no bag", file=sys.stderr)
             continue
-        f = figures(replay(recorded_ticks(bag), robot), a.min_force, a.oracle)
+        if a.online:
+            f = online_figures(bag, a.min_force)
+        else:
+            f = figures(replay(recorded_ticks(bag), robot), a.min_force, a.oracle)
         f["run"] = str(run)
         results.append(f)
         line = " ".join(f"{k} {f[k]:.3g}" for k in ("band_samples", "within2", "median_ratio", "coverage",
-                                                    "oracle_within2", "rigid_rise_ms_max") if k in f)
+                                                    "oracle_within2", "rigid_rise_ms_max", "time_at_bound")
+                        if k in f)
         print(f"{run}: {line}", flush=True)
     tot = pooled(results)
     print("total: " + " ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in tot.items()))

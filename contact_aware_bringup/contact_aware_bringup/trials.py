@@ -237,6 +237,11 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
         verdict = judge(bag, scene.goal.position, v.force_limit, robot)
     else:
         verdict = Verdict(False, False, math.nan, "-", math.nan, 0, 0, 0, "", math.inf, ["no bag"])
+    est = {}
+    if bag.exists():
+        from .estimation import online_figures
+        est = online_figures(bag)
+        est.pop("per_link", None)
     if timed_out:
         verdict.success = False
         verdict.reasons.append(f"run timed out after {timeout:.0f} s")
@@ -248,7 +253,7 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
         "plan_mode": plan.get("mode", "-"), "planning_time": plan.get("planning_time"),
         "execution": ex.get("message", "none"), "execution_code": ex.get("error_code"),
         "reported_success": bool(summary.get("success", False)),
-        "verdict": asdict(verdict), "wall_time": wall, "exit_code": p.returncode, "run_dir": str(run_dir),
+        "verdict": asdict(verdict), "estimation": est, "wall_time": wall, "exit_code": p.returncode, "run_dir": str(run_dir),
     }
 
 
@@ -272,7 +277,24 @@ def totals(rows) -> dict:
     return {"runs": n, "safe": safe, "safe_share": safe / n, "success": ok, "success_share": ok / n,
             "unsafe": n - safe, "planned": planned, "reported_success_but_failed": lies,
             "median_peak_ratio": float(np.nanmedian([r["verdict"]["peak_ratio"] for r in rows])),
-            "median_wall_time": float(np.median([r["wall_time"] for r in rows]))}
+            "median_wall_time": float(np.median([r["wall_time"] for r in rows])),
+            **_estimation_totals(rows)}
+
+
+def _estimation_totals(rows) -> dict:
+    """Sample-weighted share within a factor 2 and 2-sigma coverage over the runs' band
+    contacts, the median of the runs' median estimate/truth, the median time at the bound."""
+    est = [r.get("estimation") or {} for r in rows]
+    n = sum(e.get("band_samples", 0) for e in est)
+    out = {}
+    if n:
+        for k in ("within2", "coverage"):
+            out[f"estimate_{k}"] = sum(e.get(k, 0.0) * e.get("band_samples", 0) for e in est) / n
+        out["estimate_median_ratio"] = float(np.median([e["median_ratio"] for e in est if "median_ratio" in e]))
+    tab = [e["time_at_bound"] for e in est if "time_at_bound" in e]
+    if tab:
+        out["median_time_at_bound"] = float(np.median(tab))
+    return out
 
 
 def _row_line(r) -> str:
@@ -280,7 +302,13 @@ def _row_line(r) -> str:
     return (f"{r['index']:3d} {r['law']:5s} {outcome(r):17s} peak {v['peak_force']:7.1f} N "
             f"({v['peak_ratio']:4.2f} f_max) on {v['peak_where']:34s} err {1000 * v['final_error']:7.1f} mm "
             f"plan {r['plan_mode']:5s} {str(r['plan'])[:22]:22s} exec {str(r['execution'])[:28]:28s} "
-            f"{r['wall_time']:5.0f} s")
+            f"{r['wall_time']:5.0f} s"
+            + (f" est x2 {100 * e['within2']:3.0f} % med {e['median_ratio']:.2f}" if (e := r.get("estimation", {}))
+               and "within2" in e else ""))
+
+
+def _fmt(x) -> str:
+    return "" if x is None else f"{x:.3f}"
 
 
 def write_outputs(rows, out: Path, args) -> dict:
@@ -294,7 +322,8 @@ def write_outputs(rows, out: Path, args) -> dict:
                     "final_error_mm", "bad_commands", "sim_fault", "plan", "plan_mode", "planning_time",
                     "execution", "reported_success", "wall_time", "k_bands", "rest_fraction", "band_height",
                     "pose_error_x", "pose_error_y", "pose_error_yaw", "goal_dx", "goal_dy", "goal_dz",
-                    "force_limit", "requested_mode", "planner_seed"])
+                    "force_limit", "requested_mode", "planner_seed", "estimate_within2",
+                    "estimate_median_ratio", "estimate_coverage", "time_at_bound"])
         for r in rows:
             v, var = r["verdict"], r["variant"]
             w.writerow([r["index"], r["law"], outcome(r), v["safe"], v["success"], f"{v['peak_force']:.3f}",
@@ -305,7 +334,9 @@ def write_outputs(rows, out: Path, args) -> dict:
                         "/".join(f"{x:.3f}" for x in var["band_rest_fraction"].values()),
                         "/".join(f"{x:.3f}" for x in var["band_height"].values()),
                         *[f"{x:.4f}" for x in var["pose_error"]], *[f"{x:.4f}" for x in var["goal_offset"]],
-                        var["force_limit"], var["plan_mode"], var["planner_seed"]])
+                        var["force_limit"], var["plan_mode"], var["planner_seed"],
+                        *[_fmt(r.get("estimation", {}).get(k)) for k in
+                          ("within2", "median_ratio", "coverage", "time_at_bound")]])
     plot(rows, out / "trials.png")
     return tot
 

@@ -17,7 +17,8 @@ from .bitrrt import BiTRRTParams, ContactAwareBiTRRT, state_distance
 from .goal_optimization import optimize_goal
 from .ik import IKSolver, pose_se3
 from .planning_scene import PlanningScene
-from .postprocess import densify, impact_safe_timing, impact_speed, shortcut, time_parameterize
+from .postprocess import (densify, impact_safe_timing, impact_speed, shortcut, time_parameterize,
+                          transition_speed)
 from .band_model import NO_CONTACT
 from .validity import MODES, StateEvaluator
 
@@ -58,19 +59,27 @@ class PlanResult:
 class ReachPlanner:
     def __init__(self, robot: RobotConfig, scene: SceneConfig, params: BiTRRTParams | None = None,
                  velocity_scale=0.5, collision_margin=0.005, impact_distance=(0.06, 0.06, 0.01),
-                 impact_force=10.0, impact_impedance=1100.0):
+                 impact_force=10.0, impact_impedance=1100.0, transition_reaction_time=0.003):
         """``impact_distance``: how far (m, along the cabinet's x, y, z) the real cabinet's
         surfaces may lie from the nominal ones (its pose uncertainty: a 3 cm error in x and y
         plus 0.05 rad of yaw at the 0.52 m reach of the cabinet's corners is 5.6 cm
         horizontally, and none vertically; 1 cm is kept there for the approach). Robot points
         inside the nominal boxes grown by it move at most
         ``impact_speed(impact_force, impact_impedance)`` (``postprocess.impact_speed``); all
-        zeros turn the slow-down off."""
+        zeros turn the slow-down off.
+
+        ``transition_reaction_time``: where the band model predicts that the set of links a
+        band touches changes, the links that gain or lose the band move at most
+        ``transition_speed(impact_force, k, transition_reaction_time)`` with ``k`` the stiffest
+        band of the scene (``postprocess.transition_speed``); 0 turns it off."""
         self.robot, self.scene = robot, scene
         self.pscene = PlanningScene(robot, scene, collision_margin=collision_margin)
         self.ev = StateEvaluator(robot, scene, self.pscene)
         self.impact_distance = np.broadcast_to(np.asarray(impact_distance, float), (3,)).copy()
         self.v_impact = impact_speed(impact_force, impact_impedance)
+        k_band = max((b.stiffness for b in scene.bands), default=0.0)
+        self.v_transition = (transition_speed(impact_force, k_band, transition_reaction_time)
+                             if transition_reaction_time > 0 and k_band > 0 else 0.0)
         self.rm = RobotModel(robot)
         self.ik = IKSolver(self.rm, max_iter=300)
         self.params = params or BiTRRTParams()
@@ -98,6 +107,22 @@ class ReachPlanner:
         Pa = self.pscene.surface_points(qa)
         Pb = self.pscene.surface_points(qb)
         return float(np.linalg.norm(Pb[near] - Pa[near], axis=1).max())
+
+    def transition_displacement(self, evaluate, qa, qb) -> float:
+        """Largest displacement from qa to qb of the surface points of the links that gain or
+        lose a band between qa and qb in the band model (0 if no band's link set changes).
+        ``evaluate(q)`` is the planner's state evaluation (its band states)."""
+        ea, eb = evaluate(qa), evaluate(qb)
+        changed = set()
+        for sa, sb in zip(ea.bands, eb.bands):
+            changed |= set(sa.contact_links) ^ set(sb.contact_links)
+        if not changed:
+            return 0.0
+        idx = [self.pscene.link_names.index(l) for l in changed]
+        pts = np.isin(self.pscene.point_link, idx)
+        Pa = self.pscene.surface_points(qa)[pts]
+        Pb = self.pscene.surface_points(qb)[pts]
+        return float(np.linalg.norm(Pb - Pa, axis=1).max())
 
     # ------------------------------------------------------------------ goals
     def validate(self, q_start, req: PlanRequest) -> str:
@@ -262,6 +287,9 @@ class ReachPlanner:
         times, pos, vel = time_parameterize(path, self.robot.dq_max, self.velocity_scale)
         if np.any(self.impact_distance > 0):
             times, pos, vel = impact_safe_timing(times, pos, self.near_displacement, self.v_impact)
+        if self.v_transition > 0:
+            times, pos, vel = impact_safe_timing(
+                times, pos, lambda a, b: self.transition_displacement(planner._eval, a, b), self.v_transition)
         stretch, cost = 0.0, 0.0
         for a, b in zip(path[:-1], path[1:]):
             ea, eb = planner._eval(a), planner._eval(b)

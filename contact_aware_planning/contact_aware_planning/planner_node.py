@@ -54,6 +54,7 @@ class PlannerNode(Node):
         p("impact_distance", [0.06, 0.06, 0.01])  # m, cabinet x, y, z: its pose uncertainty (slow down there)
         p("impact_force", 10.0)       # N, the peak force allowed at an impact there (f_max)
         p("impact_impedance", 1100.0)  # N s/m, peak impact force per unit speed (postprocess.impact_speed)
+        p("transition_reaction_time", 0.003)  # s, slows band link-set changes (postprocess.transition_speed); 0 off
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         self.scene = load_scene(gp("scene"))
         self.robot = load_robot(gp("robot") or self.scene.robot)
@@ -61,7 +62,8 @@ class PlannerNode(Node):
                                     collision_margin=float(gp("collision_margin")),
                                     impact_distance=[float(v) for v in gp("impact_distance")],
                                     impact_force=float(gp("impact_force")),
-                                    impact_impedance=float(gp("impact_impedance")))
+                                    impact_impedance=float(gp("impact_impedance")),
+                                    transition_reaction_time=float(gp("transition_reaction_time")))
         self.default_time_limit = float(gp("default_time_limit"))
         self.state_wait = float(gp("state_wait"))
         self.lock = threading.Lock()

@@ -6,7 +6,9 @@ part of the path it replaces (so validity is kept and band deformation is not ra
 ``time_parameterize``: piecewise-linear timing where each segment lasts as long as its slowest
 joint needs at ``velocity_scale`` times the joint velocity limit.
 ``impact_safe_timing``: slows the parts of a timed path where robot points pass within the
-cabinet's pose uncertainty of the nominal cabinet, so that an impact there stays below f_max.
+cabinet's pose uncertainty of the nominal cabinet, so that an impact there stays below f_max;
+with ``transition_speed`` it also slows the parts where the band model predicts a change of the
+set of links a band touches.
 """
 from __future__ import annotations
 
@@ -88,6 +90,26 @@ def impact_speed(f_max: float, impact_impedance: float) -> float:
     if not (f_max > 0 and impact_impedance > 0):
         raise ValueError("f_max and impact_impedance must be > 0")
     return f_max / impact_impedance
+
+
+def transition_speed(f_max: float, band_stiffness: float, reaction_time=0.003, share=0.1) -> float:
+    """The speed at which a robot point may move while the set of links a band touches changes.
+
+    When a band slides onto a link (or the link first meets it) the new contact's force rises
+    at ``K_n v``, with ``K_n`` the band's normal stiffness there. The controller bounds it from
+    the first tick it sees the contact (a new contact starts rigid in the estimator), after the
+    transport delay of the measurement, ``reaction_time`` (two to three ticks). Over that time
+    the force may grow by ``share`` x f_max (the trials' tolerance is 10 %):
+    ``K_n v reaction_time <= share f_max``. A string of axial stiffness ``k`` wrapped at a
+    right angle has ``K_n`` up to ``2 k`` (``k (n.g)^2`` with ``|g| = sqrt(2)``) and up to
+    ``4 k`` folded back; the bound takes ``4 k``:
+
+        v_transition = share f_max / (4 k reaction_time).
+
+    For f_max 10 N: 0.42 m/s at k = 200 N/m, 0.042 m/s at 2000 N/m."""
+    if not (f_max > 0 and band_stiffness > 0 and reaction_time > 0 and share > 0):
+        raise ValueError("f_max, band_stiffness, reaction_time and share must be > 0")
+    return share * f_max / (4.0 * band_stiffness * reaction_time)
 
 
 def impact_safe_timing(times, path, near_displacement, v_impact, resolution=0.01):

@@ -161,3 +161,26 @@ def test_impact_safe_timing_slows_only_points_that_may_touch_the_real_cabinet():
             assert dt == pytest.approx(t0[-1] / (len(p) - 1), rel=1e-6)
     assert near_pieces > 0 and far_pieces > 0
     assert np.all(np.abs(v) <= ROBOT.dq_max * 0.2 + 1e-9)
+
+
+def test_band_link_transitions_are_slowed(planner):
+    """Wherever the band model's set of touching links changes along the timed path, the links
+    that gain or lose the band move no faster than ``v_transition`` (postprocess.transition_speed)."""
+    from contact_aware_planning.postprocess import transition_speed
+
+    k_band = max(b.stiffness for b in SCENE.bands)
+    assert planner.v_transition == pytest.approx(transition_speed(10.0, k_band, 0.003))
+    r = planner.plan(ROBOT.home, request(BELOW, 0, time_limit=60.0))
+    assert r.code == SUCCESS, r.message
+    evaluate = lambda q: planner.ev.evaluate(q, r.sides)  # noqa: E731
+    changes = 0
+    for k in range(len(r.positions) - 1):
+        a, b = r.positions[k], r.positions[k + 1]
+        for p, q in zip(densify([a, b], 0.01)[:-1], densify([a, b], 0.01)[1:]):
+            d = planner.transition_displacement(evaluate, p, q)
+            if d > 0:
+                changes += 1
+                # the piece's share of its segment's time
+                share = (r.times[k + 1] - r.times[k]) / (len(densify([a, b], 0.01)) - 1)
+                assert d <= planner.v_transition * share * (1 + 1e-6) + 1e-9
+    assert changes > 0  # the band does move from link to link on this path
