@@ -83,11 +83,13 @@ def test_report_numbers_are_those_of_the_bag(known_bag, tmp_path):
     assert rep["f_max"] == F_MAX
     assert rep["band_stretch"]["band_low"] == pytest.approx(0.78 / 0.85)
     assert rep["final_error"] == pytest.approx(0.005, abs=1e-9)
-    assert rep["stiffness"]["band_low"]["estimate"] == 160.0
-    assert rep["stiffness"]["band_low"]["truth"] == 150.0
-    # the first sample has no truth (zero force): 100 of 199 matched samples within a factor of 2
-    assert rep["stiffness"]["band_low"]["within_factor_2"] == pytest.approx(100 / 199)
-    assert rep["stiffness"]["band_low"]["median_ratio"] == pytest.approx(160.0 / 150.0)  # 100 at 1.07x, 99 at 3x
+    assert rep["stiffness"]["panda_link7/band_low"]["estimate"] == 160.0
+    assert rep["stiffness"]["panda_link7/band_low"]["truth"] == 150.0
+    # 100 of the 200 samples of the contact within a factor of 2
+    assert rep["stiffness"]["panda_link7/band_low"]["within_factor_2"] == pytest.approx(100 / 200)
+    assert rep["stiffness"]["panda_link7/band_low"]["median_ratio"] == pytest.approx((160.0 / 150.0 + 3.0) / 2)  # 100 at 1.07x, 100 at 3x
+    # executing from k = 50: 150 ticks, of which the 3-sample spike (12 N) is at >= 0.9 f_max
+    assert rep["time_at_bound"]["share"] == pytest.approx(3 / 150)
     text = rep["text"]
     assert "panda_link7/band_low: peak 12.00 N, 200 samples, 3 above f_max" in text, text
     assert "panda_hand/cabinet/left_wall: peak 4.00 N, 50 samples, 0 above f_max" in text

@@ -12,7 +12,10 @@ Figures, over the band contact samples with a force above ``--min-force``:
 * ``within2``: share of samples whose estimate is within a factor 2 of the truth;
 * ``median_ratio``: median of estimate / truth (a rigid estimate counts as +inf);
 * ``coverage``: share of samples whose truth lies inside the estimate's 2-sigma interval
-  (in compliance, ``c +- 2 sd``; the variance is honest when this is near 95 %);
+  ``K +- 2 sd`` (the variance is honest when this is near 95 %);
+* ``stiff_end_safe``: share of samples whose truth is at most the stiff end ``K + 2 sd`` that
+  the controller's QP uses (``stiffness_estimation.stiff_end``): where the force bound's model
+  is not softer than the contact;
 * ``rigid_rise_ms``: for cabinet contacts, the time after a contact appears until the estimate
   is above 10 x the largest band stiffness of the run (0 when the estimate starts rigid).
 
@@ -134,9 +137,19 @@ def oracle_stiffness(s, interval=10, windows=ORACLE_WINDOWS):
     return best
 
 
+def _interval_checks(k, sd, truth, z=2.0):
+    """(truth inside k +- z sd, truth <= the stiff end k + z sd); a rigid estimate (inf) covers
+    nothing finite but is on the safe side; an infinite variance covers everything."""
+    k, sd, truth = (np.asarray(v, float) for v in (k, sd, truth))
+    with np.errstate(invalid="ignore"):
+        covered = np.where(np.isfinite(k), np.abs(k - truth) <= z * sd, False) | (np.isinf(sd) & np.isfinite(k))
+        safe = np.isinf(k) | np.isinf(sd) | (truth <= k + z * sd)
+    return covered, safe
+
+
 def figures(series, min_force=0.5, oracle=False):
     """The figures of the module docstring over one run's replay."""
-    ratios, covered, oracle_ratios = [], [], []
+    ratios, covered, safe_side, oracle_ratios = [], [], [], []
     band_k_max = 0.0
     per_link = {}
     for key, s in series.items():
@@ -147,13 +160,12 @@ def figures(series, min_force=0.5, oracle=False):
             continue
         band_k_max = max(band_k_max, float(np.max(s["truth"][ok])))
         r = s["estimate"][ok] / s["truth"][ok]
-        c = np.where(np.isfinite(s["estimate"][ok]), 1.0 / s["estimate"][ok], 0.0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            sd_c = np.sqrt(np.maximum(s["variance"][ok], 0)) * c ** 2
-        sd_c = np.where(np.isfinite(sd_c), sd_c, np.inf)
-        cov = np.abs(1.0 / s["truth"][ok] - c) <= 2 * sd_c
+        k, tr = s["estimate"][ok], s["truth"][ok]
+        sd = np.sqrt(np.maximum(s["variance"][ok], 0.0))
+        cov, safe = _interval_checks(k, sd, tr)
         ratios.append(r)
         covered.append(cov)
+        safe_side.append(safe)
         per_link[key] = {"samples": int(ok.sum()),
                          "within2": float(np.mean(np.abs(np.log(r)) <= math.log(2))),
                          "median_ratio": float(np.median(r))}
@@ -163,7 +175,8 @@ def figures(series, min_force=0.5, oracle=False):
     if ratios:
         r = np.concatenate(ratios)
         out.update(band_samples=int(len(r)), within2=float(np.mean(np.abs(np.log(r)) <= math.log(2))),
-                   median_ratio=float(np.median(r)), coverage=float(np.mean(np.concatenate(covered))))
+                   median_ratio=float(np.median(r)), coverage=float(np.mean(np.concatenate(covered))),
+                   stiff_end_safe=float(np.mean(np.concatenate(safe_side))))
     if oracle_ratios:
         o = np.concatenate(oracle_ratios)
         out["oracle_within2"] = float(np.mean(np.abs(np.log(o)) <= math.log(2)))
@@ -184,7 +197,7 @@ def pooled(results):
     """Sample-weighted totals over runs."""
     n = sum(r["band_samples"] for r in results)
     tot = {"runs": len(results), "band_samples": n}
-    for k in ("within2", "coverage", "oracle_within2"):
+    for k in ("within2", "coverage", "stiff_end_safe", "oracle_within2"):
         w = [(r[k], r["band_samples"]) for r in results if k in r]
         if w:
             tot[k] = sum(v * m for v, m in w) / max(sum(m for _, m in w), 1)
@@ -219,7 +232,7 @@ def online_figures(bag, min_force=0.5, at_bound=0.9):
         d = truth if m.topic == ri.SIM_CONTACTS else est
         d[stamp] = {(c.link, c.object): (float(c.force), float(c.stiffness), float(c.stiffness_variance))
                     for c in msg.contacts}
-    ratio, covered = [], []
+    ratio, covered, safe_side = [], [], []
     per_link = defaultdict(list)
     for stamp, cs in est.items():
         for key, (_, k, var) in cs.items():
@@ -230,12 +243,14 @@ def online_figures(bag, min_force=0.5, at_bound=0.9):
                 continue
             ratio.append(k / tr[1])
             per_link[f"{key[0]}/{key[1]}"].append(k / tr[1])
-            covered.append(abs(k - tr[1]) <= 2 * math.sqrt(var) if math.isfinite(var) else math.isinf(k))
+            cov, safe = _interval_checks([k], [math.sqrt(var) if var >= 0 else math.nan], [tr[1]])
+            covered.append(bool(cov[0]))
+            safe_side.append(bool(safe[0]))
     out = {"band_samples": len(ratio)}
     if ratio:
         r = np.array(ratio)
         out.update(within2=float(np.mean(np.abs(np.log(r)) <= math.log(2))), median_ratio=float(np.median(r)),
-                   coverage=float(np.mean(covered)),
+                   coverage=float(np.mean(covered)), stiff_end_safe=float(np.mean(safe_side)),
                    per_link={k: {"samples": len(v), "median_ratio": float(np.median(v)),
                                  "within2": float(np.mean(np.abs(np.log(v)) <= math.log(2)))}
                              for k, v in per_link.items()})
@@ -272,6 +287,7 @@ def main(argv=None):
         f["run"] = str(run)
         results.append(f)
         line = " ".join(f"{k} {f[k]:.3g}" for k in ("band_samples", "within2", "median_ratio", "coverage",
+                                                    "stiff_end_safe",
                                                     "oracle_within2", "rigid_rise_ms_max", "time_at_bound")
                         if k in f)
         print(f"{run}: {line}", flush=True)

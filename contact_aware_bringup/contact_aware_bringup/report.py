@@ -51,8 +51,8 @@ class RunData:
 
     def __init__(self, bag):
         self.forces = defaultdict(list)        # "link/object" -> [(t, f)]
-        self.truth_k = defaultdict(list)       # object -> [(t, k of its strongest contact)]
-        self.est_k = defaultdict(list)         # object -> [(t, k, variance)]
+        self.truth_k = defaultdict(list)       # "link/band" -> [(t, true normal stiffness)]
+        self.est_k = defaultdict(list)         # "link/band" -> [(t, k, variance)]
         self.status = []                       # (t, mode, tracking_error, q, q_ref, force_limit)
         self.bands = defaultdict(list)         # name -> [(t, length)]
         self.band_limits = {}                  # name -> (rest_length, max_length)
@@ -69,20 +69,14 @@ class RunData:
                 continue
             t = _t(msg.header)
             if m.topic == TOPICS["contacts"]:
-                strongest = {}
                 for c in msg.contacts:
                     self.forces[f"{c.link}/{c.object}"].append((t, c.force))
-                    if c.object.startswith("band") and c.force > strongest.get(c.object, (0, 0))[0]:
-                        strongest[c.object] = (c.force, c.stiffness)
-                for obj, (_, k) in strongest.items():
-                    self.truth_k[obj].append((t, k))
+                    if c.object.startswith("band"):
+                        self.truth_k[f"{c.link}/{c.object}"].append((t, c.stiffness))
             elif m.topic == TOPICS["estimated"]:
-                seen = {}
                 for c in msg.contacts:
-                    if c.object.startswith("band") and c.force > seen.get(c.object, (-1, 0, 0))[0]:
-                        seen[c.object] = (c.force, c.stiffness, c.stiffness_variance)
-                for obj, (_, k, var) in seen.items():
-                    self.est_k[obj].append((t, k, var))
+                    if c.object.startswith("band"):
+                        self.est_k[f"{c.link}/{c.object}"].append((t, c.stiffness, c.stiffness_variance))
             elif m.topic == TOPICS["status"]:
                 self.status.append((t, msg.mode, msg.tracking_error, np.array(msg.q), np.array(msg.q_ref),
                                     msg.force_limit))
@@ -98,6 +92,22 @@ class RunData:
         self.f_max = next((s[5] for s in reversed(self.status) if s[5] > 0), math.nan)
         tracking = [s[0] for s in self.status if s[1] == TRACKING]
         self.t_exec = tracking[0] if tracking else None
+
+    def time_at_bound(self, share=0.9) -> tuple[float, float]:
+        """(seconds, share of the execution) with the largest ground-truth force >= share x f_max."""
+        if self.t_exec is None or not math.isfinite(self.f_max):
+            return math.nan, math.nan
+        t1 = max(s[0] for s in self.status)
+        per_tick = defaultdict(float)
+        for series in self.forces.values():
+            for t, f in series:
+                if self.t_exec <= t <= t1:
+                    per_tick[t] = max(per_tick[t], f)
+        if not per_tick:
+            return 0.0, 0.0
+        at = sum(f >= share * self.f_max for f in per_tick.values())
+        dt = (t1 - self.t_exec) / max(len(per_tick), 1)
+        return at * dt, at / len(per_tick)
 
     def peak_force(self) -> float:
         return max((f for series in self.forces.values() for _, f in series), default=0.0)
@@ -169,21 +179,30 @@ def plot_tracking(d: RunData, path, files):
 
 
 def plot_stiffness(d: RunData, path, files):
+    """One panel per band contact (link/band): the estimate with its 2-sigma interval and the
+    simulator's true normal stiffness of that contact."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(9, 4))
-    for i, obj in enumerate(sorted(set(d.est_k) | set(d.truth_k))):
-        color = f"C{i}"
-        if d.est_k.get(obj):
-            a = np.array(d.est_k[obj], float)
+    keys = sorted(set(d.est_k) | set(d.truth_k))
+    fig, axes = plt.subplots(max(len(keys), 1), 1, figsize=(9, 1.8 + 1.6 * max(len(keys), 1)), sharex=True,
+                             squeeze=False)
+    for ax, key in zip(axes[:, 0], keys):
+        if d.est_k.get(key):
+            a = np.array(d.est_k[key], float)
             t, k, sd = a[:, 0] - d.t0, a[:, 1], np.sqrt(np.maximum(a[:, 2], 0.0))
-            ax.plot(t, k, ".", ms=2, color=color, label=f"{obj} estimate")
-            ax.fill_between(t, np.maximum(k - 2 * sd, 1.0), k + 2 * sd, color=color, alpha=0.15, lw=0)
-        if d.truth_k.get(obj):
-            a = np.array(d.truth_k[obj], float)
-            ax.plot(a[:, 0] - d.t0, a[:, 1], "-", lw=1, color=color, alpha=0.7, label=f"{obj} simulator truth")
-    ax.set_yscale("log")
-    _finish(fig, ax, "normal stiffness (N/m)", "Stiffness estimates (2-sigma band) against the simulator's truth",
-            path, files, dict(fontsize=7, markerscale=4))
+            ok = np.isfinite(k)
+            ax.plot(t[ok], k[ok], ".", ms=2, color="C0", label="estimate")
+            hi = np.where(np.isfinite(sd), k + 2 * sd, np.nan)
+            ax.fill_between(t, np.maximum(k - 2 * sd, 1.0), hi, color="C0", alpha=0.15, lw=0,
+                            label="2-sigma interval")
+        if d.truth_k.get(key):
+            a = np.array(d.truth_k[key], float)
+            ax.plot(a[:, 0] - d.t0, a[:, 1], ".", ms=1, color="C3", alpha=0.6, label="simulator truth")
+        ax.set_yscale("log")
+        ax.set_ylabel(key.replace("panda_", ""), fontsize=7)
+    axes[0, 0].set_title("Normal stiffness (N/m) per band contact: estimate, 2-sigma interval, truth")
+    axes[0, 0].legend(fontsize=7, markerscale=4)
+    axes[-1, 0].set_xlabel("time (s)")
+    _save(fig, path, files)
 
 
 def plot_bands(d: RunData, path, files):
@@ -250,17 +269,22 @@ def text_summary(d: RunData, scene=None) -> tuple[str, dict]:
     if d.status:
         err = np.array([s[2] for s in d.status if s[1] == TRACKING] or [math.nan])
         lines.append(f"tracking error while executing: median {np.median(err):.4f} rad, max {np.max(err):.4f} rad")
-    for obj in sorted(d.est_k):
-        t, k, var = d.est_k[obj][-1]
-        truth = d.truth_k[obj][-1][1] if d.truth_k.get(obj) else math.nan
-        ratio = estimate_to_truth(d.est_k[obj], d.truth_k.get(obj, []))
+    for key in sorted(d.est_k):
+        t, k, var = d.est_k[key][-1]
+        truth = d.truth_k[key][-1][1] if d.truth_k.get(key) else math.nan
+        ratio = estimate_to_truth(d.est_k[key], d.truth_k.get(key, []))
         within2 = float(np.mean(np.abs(np.log(ratio)) <= math.log(2.0))) if len(ratio) else math.nan
         median = float(np.median(ratio)) if len(ratio) else math.nan
-        lines.append(f"stiffness {obj}: last estimate {k:.1f} N/m (sd {math.sqrt(max(var, 0)):.1f}), "
+        lines.append(f"stiffness {key}: last estimate {k:.1f} N/m (sd {math.sqrt(max(var, 0)):.1f}), "
                      f"simulator truth {truth:.1f} N/m; over the contact, estimate/truth median {median:.2f}, "
                      f"within a factor 2 {100 * within2:.0f} % of the time")
-        out.setdefault("stiffness", {})[obj] = {"estimate": k, "variance": var, "truth": truth,
+        out.setdefault("stiffness", {})[key] = {"estimate": k, "variance": var, "truth": truth,
                                                 "median_ratio": median, "within_factor_2": within2}
+    secs, share = d.time_at_bound()
+    if math.isfinite(secs):
+        lines.append(f"time at the bound (largest force >= 0.9 f_max) while executing: {secs:.2f} s "
+                     f"({100 * share:.1f} % of the execution)")
+        out["time_at_bound"] = {"seconds": secs, "share": share}
     for name, s in sorted(d.bands.items()):
         lmax = d.band_limits[name][1]
         peak = max(length for _, length in s)

@@ -288,7 +288,7 @@ def _estimation_totals(rows) -> dict:
     n = sum(e.get("band_samples", 0) for e in est)
     out = {}
     if n:
-        for k in ("within2", "coverage"):
+        for k in ("within2", "coverage", "stiff_end_safe"):
             out[f"estimate_{k}"] = sum(e.get(k, 0.0) * e.get("band_samples", 0) for e in est) / n
         out["estimate_median_ratio"] = float(np.median([e["median_ratio"] for e in est if "median_ratio" in e]))
     tab = [e["time_at_bound"] for e in est if "time_at_bound" in e]
@@ -323,7 +323,7 @@ def write_outputs(rows, out: Path, args) -> dict:
                     "execution", "reported_success", "wall_time", "k_bands", "rest_fraction", "band_height",
                     "pose_error_x", "pose_error_y", "pose_error_yaw", "goal_dx", "goal_dy", "goal_dz",
                     "force_limit", "requested_mode", "planner_seed", "estimate_within2",
-                    "estimate_median_ratio", "estimate_coverage", "time_at_bound"])
+                    "estimate_median_ratio", "estimate_coverage", "estimate_stiff_end_safe", "time_at_bound"])
         for r in rows:
             v, var = r["verdict"], r["variant"]
             w.writerow([r["index"], r["law"], outcome(r), v["safe"], v["success"], f"{v['peak_force']:.3f}",
@@ -336,7 +336,7 @@ def write_outputs(rows, out: Path, args) -> dict:
                         *[f"{x:.4f}" for x in var["pose_error"]], *[f"{x:.4f}" for x in var["goal_offset"]],
                         var["force_limit"], var["plan_mode"], var["planner_seed"],
                         *[_fmt(r.get("estimation", {}).get(k)) for k in
-                          ("within2", "median_ratio", "coverage", "time_at_bound")]])
+                          ("within2", "median_ratio", "coverage", "stiff_end_safe", "time_at_bound")]])
     plot(rows, out / "trials.png")
     return tot
 

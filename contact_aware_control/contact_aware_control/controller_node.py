@@ -23,6 +23,8 @@ ensure_local_discovery()
 
 import numpy as np  # noqa: E402
 from rclpy.action import ActionServer, CancelResponse, GoalResponse  # noqa: E402
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup  # noqa: E402
+from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.task import Future  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -33,6 +35,7 @@ from contact_aware_msgs.msg import ContactArray, ControllerStatus  # noqa: E402
 from franka_sim_bridge import ros_interface as ri  # noqa: E402
 from franka_sim_bridge.config import ConfigError, load_robot  # noqa: E402
 
+from .contact_input import ContactLimits, admit  # noqa: E402
 from .controller import ControllerCore  # noqa: E402
 from .ros_conversions import contacts_from_msg, joint_positions  # noqa: E402
 from .trajectory import TrajectoryError, validate_trajectory  # noqa: E402
@@ -77,6 +80,9 @@ class ControllerNode(Node):
         p("max_qp_failures", 5)    # consecutive QP failures that end the goal (QP_FAILED)
         p("stiffness_confidence", 2.0)  # z: the QP uses the stiff end K + z sd(K) of each estimate
         p("restricted_link_force", 2.0)  # N, bound on a non-cabinet contact of a link outside band_contact_links
+        p("max_contact_force", 200.0)    # N, larger contact forces are clamped (contact_input.admit)
+        p("max_contact_distance", 2.0)   # m from the base, farther contacts are rejected
+        p("max_contacts", 16)            # more contacts are merged per link and object
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         self.robot = load_robot(gp("robot"))
         self.f_max = float(gp("force_limit"))
@@ -103,14 +109,30 @@ class ControllerNode(Node):
         self.stuck_time = float(gp("stuck_time"))
         self.settle_timeout = float(gp("settle_timeout"))
 
+        try:
+            self.limits = ContactLimits(float(gp("max_contact_force")), float(gp("max_contact_distance")),
+                                        int(gp("max_contacts")))
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        self.links = set(self.robot.link_names)
+
+        # Two callback groups, served by a two-thread executor (main): the tick (states and
+        # contacts) never waits behind a goal being received, checked and prepared.
+        tick_group, goal_group = MutuallyExclusiveCallbackGroup(), MutuallyExclusiveCallbackGroup()
         self.pub_cmd = self.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
         self.pub_status = self.create_publisher(ControllerStatus, ri.CONTROLLER_STATUS, ri.STATE_PUB_QOS)
-        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS)
-        self.create_subscription(ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS)
+        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS,
+                                 callback_group=tick_group)
+        self.create_subscription(ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS,
+                                 callback_group=tick_group)
         self.action = ActionServer(self, ExecuteTrajectory, ri.EXECUTE_TRAJECTORY,
                                    execute_callback=self._execute, goal_callback=lambda g: GoalResponse.ACCEPT,
-                                   cancel_callback=lambda g: CancelResponse.ACCEPT)
+                                   cancel_callback=lambda g: CancelResponse.ACCEPT, callback_group=goal_group)
+        self.rejected_contacts = 0   # ticks held because a contact estimate was rejected
+        self.clamped_contacts = 0    # contact values clamped
+        self.merged_contacts = 0     # contacts merged into others
         self.contacts_msg = None
+        self.input_note = ""         # the last clamp or merge of the contact input, for the status
         self.goal: _Goal | None = None
         self.pending = []
         self.ticks = 0
@@ -152,10 +174,22 @@ class ControllerNode(Node):
         else:
             age = int(round((t - ri.seconds_from_stamp(cm.header.stamp)) * 1000))
             self.contact_age_hist[age] = self.contact_age_hist.get(age, 0) + 1
-            try:
-                contacts = contacts_from_msg(cm)
-            except ValueError as e:
-                hold = hold or str(e)
+            adm = admit(contacts_from_msg(cm), self.links, self.limits)
+            if adm.contacts is None:
+                self.rejected_contacts += 1
+                hold = hold or f"contact estimate rejected: {adm.rejected}"
+                self.get_logger().warning(f"holding: contact estimate rejected ({adm.rejected}); "
+                                          f"{self.rejected_contacts} ticks so far", throttle_duration_sec=1.0)
+            else:
+                contacts = adm.contacts
+                if adm.clamped or adm.merged:
+                    self.clamped_contacts += len(adm.clamped)
+                    self.merged_contacts += adm.merged
+                    note = "; ".join(adm.clamped[:2] + ([f"{adm.merged} contacts merged"] if adm.merged else []))
+                    self.input_note = note
+                    self.get_logger().warning(f"contact estimate adjusted: {note} ({self.clamped_contacts} "
+                                              f"clamped, {self.merged_contacts} merged so far)",
+                                              throttle_duration_sec=1.0)
         # the trajectory clock pauses while holding
         if hold and self.paused_since is None:
             self.paused_since = t
@@ -179,7 +213,8 @@ class ControllerNode(Node):
         self.last_q, self.last_t = q, t
         self.mode = (ControllerStatus.MODE_HOLDING if out.held and hold else
                      ControllerStatus.MODE_TRACKING if self.goal is not None else ControllerStatus.MODE_IDLE)
-        self.message = out.reason
+        self.message = out.reason or self.input_note
+        self.input_note = ""
         self._start_pending(t, q)
         self._goal_step(t, q, out)
         if self.ticks % self.status_every == 0:
@@ -209,8 +244,9 @@ class ControllerNode(Node):
             return R(error_code=R.FAULT, message="no joint state received yet")
         try:
             jt = req.trajectory
-            times = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in jt.points]
-            traj = validate_trajectory(jt.joint_names, times, [list(p.positions) for p in jt.points],
+            times = np.fromiter((p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in jt.points),
+                                float, len(jt.points))
+            traj = validate_trajectory(jt.joint_names, times, [p.positions for p in jt.points],
                                        self.robot, q_now=self.last_q)
         except TrajectoryError as e:
             handle.abort()
@@ -220,8 +256,8 @@ class ControllerNode(Node):
             handle.abort()
             return R(error_code=R.INVALID_GOAL, message="force_limit is not finite")
         tol = req.goal_tolerance if req.goal_tolerance > 0 else self.tol
-        if self.goal is not None:  # preempt
-            self._finish(R.CANCELED, "preempted by a new goal")
+        # prepared here (the goal thread); the tick swaps it in between two ticks and preempts
+        # the running goal there (_start_pending), so the goal state is only changed by the tick
         g = _Goal(handle, traj, f_max, tol, None, self.last_q)
         self.pending.append(g)
         result = await g.done
@@ -231,6 +267,12 @@ class ControllerNode(Node):
         if not self.pending:
             return
         g = self.pending.pop(-1)
+        while self.pending:  # superseded before they started
+            old = self.pending.pop(0)
+            old.handle.abort()
+            old.done.set_result(R(error_code=R.CANCELED, message="preempted by a new goal before it started"))
+        if self.goal is not None:  # preempt
+            self._finish(R.CANCELED, "preempted by a new goal")
         g.t0 = g.best_t = t
         self.core.f_max = g.f_max
         self.core.start(g.traj, t)
@@ -300,11 +342,22 @@ class ControllerNode(Node):
 def _report(node):
     ages = ", ".join(f"{k} ms: {v}" for k, v in sorted(node.contact_age_hist.items()))
     print(f"[contact_aware_controller] {node.ticks} ticks, {node.late_ticks} late (> 1 ms), "
-          f"{node.bad_states} bad states; contact age at tick: {ages}", flush=True)
+          f"{node.bad_states} bad states, {node.rejected_contacts} ticks with rejected contacts, "
+          f"{node.clamped_contacts} clamped and {node.merged_contacts} merged contact values; "
+          f"contact age at tick: {ages}", flush=True)
+
+
+def _spin(node):
+    ex = MultiThreadedExecutor(num_threads=2)
+    ex.add_node(node)
+    try:
+        ex.spin()
+    finally:
+        ex.shutdown()
 
 
 def main(args=None):
-    return ri.run_node(ControllerNode, "contact_aware_controller", on_exit=_report, args=args)
+    return ri.run_node(ControllerNode, "contact_aware_controller", spin=_spin, on_exit=_report, args=args)
 
 if __name__ == "__main__":
     sys.exit(main())

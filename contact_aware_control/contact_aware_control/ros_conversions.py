@@ -20,13 +20,7 @@ def joint_positions(msg, joint_names) -> np.ndarray | None:
 
 
 def contacts_from_msg(msg) -> list[ContactInput]:
-    out = []
-    for c in msg.contacts:
-        p = np.array([c.position.x, c.position.y, c.position.z])
-        n = np.array([c.normal.x, c.normal.y, c.normal.z])
-        nn = np.linalg.norm(n)
-        if not (np.all(np.isfinite(p)) and np.isfinite(c.force) and nn > 0.5):
-            raise ValueError(f"malformed contact on '{c.link}'")
-        out.append(ContactInput(c.link, p, n / nn, max(0.0, float(c.force)), float(c.stiffness), c.object,
-                                float(c.stiffness_variance)))
-    return out
+    """The message's contacts as the core's inputs, unchecked (``contact_input.admit`` checks)."""
+    return [ContactInput(c.link, np.array([c.position.x, c.position.y, c.position.z]),
+                         np.array([c.normal.x, c.normal.y, c.normal.z]), float(c.force), float(c.stiffness),
+                         c.object, float(c.stiffness_variance)) for c in msg.contacts]

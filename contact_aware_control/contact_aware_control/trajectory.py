@@ -34,12 +34,16 @@ class JointTrajectory:
         return self.positions[-1].copy()
 
 
-def validate_trajectory(joint_names, times, positions, robot, q_now=None, max_start_gap=0.1) -> JointTrajectory:
+def validate_trajectory(joint_names, times, positions, robot, q_now=None, max_start_gap=0.1,
+                        velocity_tolerance=1.05) -> JointTrajectory:
     """Check a trajectory against the robot; reorders joints into the robot's order.
 
     Rejects: wrong or duplicate joint names or count, empty trajectory, wrong point size,
-    NaN/inf, non-increasing times, positions outside the joint limits, and (given ``q_now``) a
-    first point farther than ``max_start_gap`` rad from the current position."""
+    NaN/inf, non-increasing times, positions outside the joint limits, (given ``q_now``) a
+    first point farther than ``max_start_gap`` rad from the current position, and a segment
+    whose timing asks a joint for more than ``velocity_tolerance`` x its velocity limit (the
+    controller would not honour that timing: its step bound caps the speed; the caller must
+    time-parameterise within the limits). ``positions`` may be an (N, n) array."""
     names = list(joint_names)
     if len(names) != robot.n or len(set(names)) != len(names):
         raise TrajectoryError(f"trajectory has {len(names)} joint names, expected the {robot.n} joints {robot.joint_names}")
@@ -49,13 +53,19 @@ def validate_trajectory(joint_names, times, positions, robot, q_now=None, max_st
     if len(positions) == 0:
         raise TrajectoryError("trajectory has no points")
     order = [names.index(n) for n in robot.joint_names]
-    P = []
-    for k, p in enumerate(positions):
-        if len(p) != robot.n:
-            raise TrajectoryError(f"point {k} has {len(p)} positions, expected {robot.n}")
-        P.append([p[i] for i in order])
-    P = np.asarray(P, float)
+    try:
+        P = np.asarray(positions, float)
+    except ValueError:
+        P = None
+    if P is None or P.ndim != 2 or P.shape[1] != robot.n:
+        for k, p in enumerate(positions):
+            if len(p) != robot.n:
+                raise TrajectoryError(f"point {k} has {len(p)} positions, expected {robot.n}")
+        raise TrajectoryError("trajectory positions are not a list of points")
+    P = P[:, order]
     T = np.asarray(times, float)
+    if T.shape != (len(P),):
+        raise TrajectoryError(f"{T.size} times for {len(P)} points")
     if not np.all(np.isfinite(P)):
         raise TrajectoryError("trajectory positions contain NaN or inf")
     if not np.all(np.isfinite(T)):
@@ -74,4 +84,13 @@ def validate_trajectory(joint_names, times, positions, robot, q_now=None, max_st
         # start from where the robot is
         T = np.concatenate([[0.0], T])
         P = np.vstack([q_now, P])
+    if len(T) > 1:
+        speed = np.abs(np.diff(P, axis=0)) / np.diff(T)[:, None]
+        over = speed > velocity_tolerance * robot.dq_max
+        if over.any():
+            k, j = np.argwhere(over)[0]
+            raise TrajectoryError(
+                f"segment {k} asks {robot.joint_names[j]} for {speed[k, j]:.3f} rad/s, above its velocity "
+                f"limit {robot.dq_max[j]:.3f} rad/s ({int(over.any(axis=1).sum())} segments too fast): "
+                f"time-parameterise the trajectory within the limits")
     return JointTrajectory(T, P)

@@ -25,7 +25,20 @@ def test_valid_trajectory_is_reordered_and_interpolated():
     (R.joint_names, [0.0, 1.0, 1.0], [HOME, HOME, HOME], "strictly increasing"),
     (R.joint_names, [0.0, 1.0], [HOME, HOME[:3] + [0.5] + HOME[4:]], "outside"),
     (R.joint_names, [], [], "no points"),
+    (R.joint_names, [0.0], [HOME, HOME], "1 times for 2 points"),
+    # 2 rad in 10 ms, about 100 x the velocity limits: rejected, not executed at the step bound
+    (R.joint_names, [0.0, 0.01], [HOME, HOME[:1] + [HOME[1] + 0.0] + HOME[2:3] + [HOME[3] + 2.0] + HOME[4:]],
+     "above its velocity limit"),
+    # a first point reached too fast from where the robot is
+    (R.joint_names, [0.01], [HOME[:6] + [HOME[6] + 1.0]], "above its velocity limit"),
 ])
 def test_bad_trajectories_rejected(names, times, points, msg):
     with pytest.raises(TrajectoryError, match=msg):
         validate_trajectory(names, times, points, R, q_now=R.home)
+
+
+def test_trajectory_at_the_velocity_limit_is_accepted():
+    b = R.home + 0.5
+    T = float(np.max(0.5 / R.dq_max))
+    tr = validate_trajectory(R.joint_names, [0.0, T], [HOME, list(b)], R, q_now=R.home)
+    np.testing.assert_allclose(tr.goal, b)
