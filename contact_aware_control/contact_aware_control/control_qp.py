@@ -161,13 +161,19 @@ def command_box(q_cmd, dq_max_tick, q_min, q_max):
 # ------------------------------------------------------------------------------ solver
 class ContactAwareQP:
     def __init__(self, Kq, q_min, q_max, dq_max_tick, *, eps=1e-4, w_slack=100.0,
-                 w_slack_linear=100.0, f_release=0.5, max_iter=1000):
+                 w_slack_linear=100.0, f_release=0.5, max_iter=50, max_iter_in=20):
+        """``max_iter`` and ``max_iter_in`` bound proxsuite's outer and inner iterations, and so
+        the tick's time: a well-posed tick takes 1-3 outer iterations (at most 12 seen in a band
+        push), while an input inconsistent with the model (a contact force that does not answer
+        the arm's motion, e.g. a phantom 50 N contact) took up to 1269 iterations and seconds
+        with proxsuite's defaults (1000 / 1500); with 50 / 20 such ticks take at most 8-30 ms and
+        end in a solution or the hold fallback, and the band push is unchanged."""
         self.Kq = np.asarray(Kq, float)
         self.n = self.Kq.size
         self.q_min, self.q_max = np.asarray(q_min, float), np.asarray(q_max, float)
         self.dq_max_tick = np.broadcast_to(np.asarray(dq_max_tick, float), (self.n,)).copy()
         self.eps, self.w_slack, self.w_slack_linear = eps, w_slack, w_slack_linear
-        self.max_iter, self.f_release = max_iter, f_release
+        self.max_iter, self.max_iter_in, self.f_release = int(max_iter), int(max_iter_in), f_release
         self._problems: dict[int, _Problem] = {}
         self._solvers: dict[int, object] = {}
         self._warm: dict[int, bool] = {}
@@ -182,6 +188,7 @@ class ContactAwareQP:
         qp.settings.eps_primal_inf = 1e-9
         qp.settings.eps_dual_inf = 1e-9
         qp.settings.max_iter = self.max_iter
+        qp.settings.max_iter_in = self.max_iter_in
         qp.settings.verbose = False
         qp.settings.compute_timings = False
         return qp

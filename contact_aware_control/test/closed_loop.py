@@ -49,7 +49,7 @@ def run(sim, times, points, *, law="qp", f_max=8.0, extra_ticks=1500, delay=1, *
         ctl.model.update(q)
         ks = est.update(q, [(c.link, c.object, c.position, c.force) for c in gt],
                         lambda i: ctl.model.reduced_jacobian(gt[i].link, gt[i].position, gt[i].normal))
-        hist.append(([ContactInput(c.link, c.position, c.normal, c.force, k[0], c.object)
+        hist.append(([ContactInput(c.link, c.position, c.normal, c.force, k[0], c.object, k[1])
                       for c, k in zip(gt, ks)], q))
         contacts, q_c = hist[max(0, len(hist) - 1 - delay)]
         res = ctl.tick(sim.time, q, contacts, q_contacts=q_c)
