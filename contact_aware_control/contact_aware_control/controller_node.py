@@ -23,8 +23,6 @@ ensure_local_discovery()
 
 import numpy as np  # noqa: E402
 from rclpy.action import ActionServer, CancelResponse, GoalResponse  # noqa: E402
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup  # noqa: E402
-from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.task import Future  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -116,18 +114,16 @@ class ControllerNode(Node):
             raise ConfigError(str(e)) from None
         self.links = set(self.robot.link_names)
 
-        # Two callback groups, served by a two-thread executor (main): the tick (states and
-        # contacts) never waits behind a goal being received, checked and prepared.
-        tick_group, goal_group = MutuallyExclusiveCallbackGroup(), MutuallyExclusiveCallbackGroup()
+        # One single-threaded executor: a two-thread executor with separate callback groups for
+        # the tick and the goals was tried and made the lockstep tick 2-3 times slower and
+        # changed which contact message a state is paired with (README, "Known weaknesses").
         self.pub_cmd = self.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
         self.pub_status = self.create_publisher(ControllerStatus, ri.CONTROLLER_STATUS, ri.STATE_PUB_QOS)
-        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS,
-                                 callback_group=tick_group)
-        self.create_subscription(ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS,
-                                 callback_group=tick_group)
+        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS)
+        self.create_subscription(ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS)
         self.action = ActionServer(self, ExecuteTrajectory, ri.EXECUTE_TRAJECTORY,
                                    execute_callback=self._execute, goal_callback=lambda g: GoalResponse.ACCEPT,
-                                   cancel_callback=lambda g: CancelResponse.ACCEPT, callback_group=goal_group)
+                                   cancel_callback=lambda g: CancelResponse.ACCEPT)
         self.rejected_contacts = 0   # ticks held because a contact estimate was rejected
         self.clamped_contacts = 0    # contact values clamped
         self.merged_contacts = 0     # contacts merged into others
@@ -256,8 +252,8 @@ class ControllerNode(Node):
             handle.abort()
             return R(error_code=R.INVALID_GOAL, message="force_limit is not finite")
         tol = req.goal_tolerance if req.goal_tolerance > 0 else self.tol
-        # prepared here (the goal thread); the tick swaps it in between two ticks and preempts
-        # the running goal there (_start_pending), so the goal state is only changed by the tick
+        # prepared here; the tick swaps it in between two ticks and preempts the running goal
+        # there (_start_pending), so the goal state is only changed by the tick
         g = _Goal(handle, traj, f_max, tol, None, self.last_q)
         self.pending.append(g)
         result = await g.done
@@ -347,17 +343,8 @@ def _report(node):
           f"contact age at tick: {ages}", flush=True)
 
 
-def _spin(node):
-    ex = MultiThreadedExecutor(num_threads=2)
-    ex.add_node(node)
-    try:
-        ex.spin()
-    finally:
-        ex.shutdown()
-
-
 def main(args=None):
-    return ri.run_node(ControllerNode, "contact_aware_controller", spin=_spin, on_exit=_report, args=args)
+    return ri.run_node(ControllerNode, "contact_aware_controller", on_exit=_report, args=args)
 
 if __name__ == "__main__":
     sys.exit(main())
