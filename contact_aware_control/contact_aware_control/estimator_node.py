@@ -4,7 +4,7 @@ For every joint state the latest measured contacts are paired with it, their red
 are computed at q, the forces are taken from the message (``force_source: measured``, e.g. the
 simulator's ground truth) or measured from the external joint torques by NNLS
 (``force_source: joint_torque``, how a Franka without skin measures them), and the per-contact
-Kalman filter of each contact updates its stiffness estimate. Published with ``stiffness`` (N/m, inf = rigid) and
+RLS updates the stiffness estimate. Published with ``stiffness`` (N/m, inf = rigid) and
 ``stiffness_variance``.
 """
 from __future__ import annotations
@@ -36,12 +36,10 @@ class EstimatorNode(Node):
         p = self.declare_parameter
         p("robot", "panda")
         p("force_source", "measured")
-        p("interval", 10)              # ticks per increment
-        p("min_stiffness", 10.0)       # N/m, physical range of the estimate
-        p("max_stiffness", 1e5)        # N/m, stiffer is rigid (published as inf)
-        p("drift", 3.0)                # 1/sqrt(s), relative random walk of the stiffness
-        p("displacement_noise", 1e-4)  # m
-        p("force_noise", 0.2)          # N, of one force sample (measured at rest on a band)
+        p("interval", 10)
+        p("forgetting", 0.98)
+        p("displacement_noise", 1e-4)
+        p("force_noise", 0.05)
         p("match_radius", 0.05)
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         self.robot = load_robot(gp("robot"))
@@ -49,13 +47,9 @@ class EstimatorNode(Node):
         self.source = gp("force_source")
         if self.source not in ("measured", "joint_torque"):
             raise ConfigError(f"force_source must be 'measured' or 'joint_torque', got '{self.source}'")
-        try:
-            self.est = StiffnessEstimator(interval=gp("interval"), k_min=gp("min_stiffness"),
-                                          k_max=gp("max_stiffness"), drift=gp("drift"),
-                                          y_noise=gp("displacement_noise"), f_noise=gp("force_noise"),
-                                          match_radius=gp("match_radius"))
-        except ValueError as e:
-            raise ConfigError(str(e)) from None
+        self.est = StiffnessEstimator(interval=gp("interval"), lam=gp("forgetting"),
+                                      y_noise=gp("displacement_noise"), f_noise=gp("force_noise"),
+                                      match_radius=gp("match_radius"))
         self.contacts = None
         self.tau_ext = None
         self.pub = self.create_publisher(ContactArray, ri.CONTACTS_ESTIMATED, ri.STATE_PUB_QOS)

@@ -1,41 +1,28 @@
-"""Online contact-stiffness identification (Li, Zamora, Zheng, Coros, "Embracing Safe Contacts
-with Contact-aware Planning and Control"), ROS-free.
+"""Online contact-stiffness identification (Li, Zamora, Zheng, Coros, "Embracing Safe Contacts with Contact-aware Planning and Control"), ROS-free.
 
-The paper's linear contact model ``f(k+1) - f(k) = -Kc Ju dq`` is estimated per contact from
-increments over ``N = interval`` ticks (so that they rise above the force noise):
+Per contact, recursive least squares on the compliance form of the linear contact model
 
-    phi = K y + e,    y = Ju (q(k) - q(k-N)),    phi = -(f(k) - f(k-N)).
+    f(k+1) - f(k) = -Kc Ju dq     <=>     y = c * phi,   y = Ju dq,  phi = -(f(k+1) - f(k)),
 
-The regressor ``y`` comes from the joint encoders and is precise; the noise is in the force.
-Regressing the force on the displacement is therefore unbiased, while the compliance form
-``y = c phi`` (noise in its regressor) is biased stiff by the errors in variables: on the demo's
-bags the compliance form drifted to 20-60 kN/m against a truth of 500 N/m while the arm stood
-still (force noise with no motion reads as "rigid").
+estimating the compliance ``c = 1/Kc`` (start ``c = 0``: rigid, the paper's initial estimate
+``Kc = +inf``), with a forgetting factor ``lam``, an excitation gate (no update while
+``|Ju dq|`` is below the displacement noise), a variance output and a reset whenever a contact
+appears or disappears. Samples are taken over ``interval`` ticks so that the increments rise
+above sensor noise.
 
-The estimate of ``K`` is a scalar Kalman filter (not an RLS with a fixed forgetting factor):
+Contacts are associated across ticks by link (and object, when both name one) and proximity.
+Contacts with the same named object (one band touching several links) share one estimate: the
+stiffness belongs to the object, and the contacts of one band are coupled through its tension,
+so per-contact regressions on them are confounded (each link's force also changes with the
+other links' motion). The shared estimate is reset when the object's last contact disappears;
+contacts with an unknown object (empty name) have their own estimate, reset with the contact.
 
-* **Drift, not forgetting.** Between samples ``K`` is a random walk whose rate is relative to
-  its value, ``P += (drift K)^2 dt``: the variance grows while the data carry no excitation
-  instead of the gain winding up, and the estimate stays where the data left it. The stiff end
-  of the interval (:func:`stiff_end`) is what the QP bounds, so an estimate that has not been
-  confirmed for a while becomes cautious by itself.
-* **Measurement noise** ``R = 2 f_noise^2 + (K y_noise)^2`` (the two force samples of an
-  increment, and the displacement noise carried through ``K``), plus the model error learnt
-  from the innovations (coupling through the band's tension, sliding).
-* **Physical range.** ``K`` stays in ``[k_min, k_max]``; at ``k_max`` the contact is rigid
-  (reported as ``inf``). The variance is bounded by the square of that range.
-* **Start and reset.** A new contact starts rigid (``K = k_max``, the paper's initial
-  ``Kc = +inf``) with the largest variance. Contacts are tracked per link and object (and by
-  proximity when no object is named); a contact that moves to another link is a new track and
-  starts again from rigid, as in Pang and Tedrake's contact estimator: a band's normal
-  stiffness depends on how it wraps the link it touches.
-* **Consistent samples only.** With ``K >= 0`` a sample needs ``y phi >= 0``; a force change
-  against the motion is chatter or coupling (another link moved the band), not stiffness, and
-  is skipped, as are samples without motion (``|y| <= y_noise``: no information on ``K``).
-
-What the data allow: ``python -m contact_aware_bringup.estimation --oracle`` compares the
-estimate with the simulator's true normal stiffness on recorded bags, next to a windowed least
-squares with the best window in hindsight (README, "Stiffness estimation").
+A scalar Kalman filter on the force-form model (``phi = K y``: no windup through a relative
+random walk, a physical range, a reset per link, a variance from the noise model) was built and
+measured as a replacement (git history, commit 8b04713): its interval covered the truth 80 % of
+the time against 19 % here, but its estimate trailed below the truth while a band tightened, and
+the band push then peaked at 9.3 N against 1.1 x 8 N (``test_closed_loop_core``, the DDS test),
+where this estimator, biased stiff, stays inside. README, "Stiffness estimation".
 """
 from __future__ import annotations
 
@@ -46,52 +33,52 @@ import numpy as np
 
 
 @dataclass
-class NormalStiffness:
-    """Scalar Kalman filter on the normal stiffness ``K`` of one contact (module docstring)."""
+class Compliance:
+    """Scalar RLS on y = c phi with forgetting."""
 
-    k_min: float = 10.0          # N/m, softest contact believed possible
-    k_max: float = 1e5           # N/m, stiffer than this is rigid
-    drift: float = 1.0           # 1/sqrt(s): relative random-walk rate of K
-    y_noise: float = 1e-4        # m, noise of a displacement increment
-    f_noise: float = 0.2         # N, noise of one force sample
-    k: float = field(init=False)
+    lam: float = 0.98
+    p0: float = 1e3              # prior inverse information of c (1/N^2): data dominate after a few samples
+    c: float = 0.0
     P: float = field(init=False)
-    model_var: float = 0.0       # N^2, innovation variance the noise model does not explain
+    noise_var: float = 1e-10     # running estimate of the residual variance (m^2)
     updates: int = 0
 
     def __post_init__(self):
-        self.P_max = (self.k_max - self.k_min) ** 2
-        self.k, self.P = self.k_max, self.P_max
-
-    def predict(self, dt: float):
-        self.P = min(self.P + (self.drift * self.k) ** 2 * dt, self.P_max)
+        self.P = self.p0
 
     def update(self, y: float, phi: float):
-        R = 2.0 * self.f_noise ** 2 + (self.k * self.y_noise) ** 2 + self.model_var
-        S = y * self.P * y + R
-        r = phi - self.k * y
-        K = self.P * y / S
-        self.k = min(max(self.k + K * r, self.k_min), self.k_max)
-        self.P = min(max((1.0 - K * y) * self.P, 1e-6), self.P_max)
-        self.model_var = 0.98 * self.model_var + 0.02 * max(0.0, r * r - S + self.model_var)
+        denom = self.lam + phi * self.P * phi
+        k = self.P * phi / denom
+        r = y - self.c * phi
+        self.c = max(0.0, self.c + k * r)
+        self.P = (self.P - k * phi * self.P) / self.lam
+        self.P = min(self.P, 10 * self.p0)
+        self.noise_var = 0.95 * self.noise_var + 0.05 * r * r
         self.updates += 1
 
     @property
-    def rigid(self) -> bool:
-        return self.k >= self.k_max * (1.0 - 1e-9)
+    def stiffness(self) -> float:
+        return math.inf if self.c <= 1e-9 else 1.0 / self.c
 
     @property
-    def stiffness(self) -> float:
-        return math.inf if self.rigid else self.k
+    def compliance_variance(self) -> float:
+        """Cov(c) = sigma^2 P (P is the RLS inverse information, sigma^2 the residual variance)."""
+        return max(self.noise_var, 1e-14) * self.P
 
     @property
     def stiffness_variance(self) -> float:
-        return math.inf if self.rigid else self.P
+        """Delta method: var(K) = var(c) / c^4; inf while the estimate is rigid, nan before data."""
+        if self.updates == 0:
+            return math.nan
+        if self.c <= 1e-9:
+            return math.inf
+        return self.compliance_variance / self.c ** 4
 
 
 def stiff_end(stiffness: float, variance: float, z: float) -> float:
-    """The stiff end ``K + z sd(K)`` of an estimate's interval; ``inf`` (rigid) when the
-    estimate is rigid or unknown or its variance is infinite or not a number."""
+    """The stiff end ``K + z sd(K)`` of an estimate's interval, which the controller's QP uses;
+    ``inf`` (rigid) when the estimate is rigid or unknown or its variance is infinite or not a
+    number."""
     if not (math.isfinite(stiffness) and stiffness > 0 and math.isfinite(variance)):
         return math.inf
     return stiffness + z * math.sqrt(max(variance, 0.0))
@@ -102,35 +89,37 @@ class Track:
     link: str
     object: str
     position: np.ndarray
-    est: NormalStiffness
+    est: Compliance
     hist_q: list = field(default_factory=list)
     hist_f: list = field(default_factory=list)
     age: int = 0
 
 
 class StiffnessEstimator:
-    """One :class:`NormalStiffness` per contact track; call :meth:`update` once per tick."""
+    """Keeps one RLS per contact track; call :meth:`update` once per tick."""
 
-    def __init__(self, *, interval=10, dt=1e-3, k_min=10.0, k_max=1e5, drift=1.0, y_noise=1e-4,
-                 f_noise=0.2, match_radius=0.05):
-        if int(interval) < 1 or not dt > 0 or not 0 < k_min < k_max or drift < 0 \
-                or y_noise <= 0 or f_noise <= 0 or match_radius <= 0:
-            raise ValueError("estimator: interval >= 1, dt > 0, 0 < k_min < k_max, drift >= 0, "
-                             "noises > 0 and match_radius > 0 are required")
-        self.interval, self.dt = int(interval), float(dt)
-        self.kw = dict(k_min=k_min, k_max=k_max, drift=drift, y_noise=y_noise, f_noise=f_noise)
+    def __init__(self, *, interval=10, lam=0.98, p0=1e3, y_noise=1e-4, f_noise=0.05,
+                 match_radius=0.05):
+        self.interval, self.lam, self.p0 = int(interval), lam, p0
         self.y_noise, self.f_noise, self.match_radius = y_noise, f_noise, match_radius
         self.tracks: list[Track] = []
 
     def _match(self, link, obj, pos, free):
-        best, best_d = None, math.inf if obj else self.match_radius
+        best, best_d = None, self.match_radius
         for t in free:
-            if t.link != link or t.object != obj:
+            if t.link != link or (t.object and obj and t.object != obj):
                 continue
             d = float(np.linalg.norm(t.position - pos))
             if d <= best_d:
                 best, best_d = t, d
         return best
+
+    def _estimator_for(self, obj, live):
+        if obj:
+            for t in live:
+                if t.object == obj:
+                    return t.est
+        return Compliance(self.lam, self.p0)
 
     def update(self, q, contacts, Ju_of):
         """``contacts``: list of (link, object, position, force); ``Ju_of(i)`` -> reduced Jacobian
@@ -142,18 +131,19 @@ class StiffnessEstimator:
             pos = np.asarray(pos, float)
             t = self._match(link, obj, pos, free)
             if t is None:
-                t = Track(link, obj, pos, NormalStiffness(**self.kw))
+                t = Track(link, obj, pos, self._estimator_for(obj, new_tracks + free))
             else:
                 free.remove(t)
             t.position = pos
-            t.est.predict(self.dt)
             t.hist_q.append(q)
             t.hist_f.append(float(force))
             if len(t.hist_q) > self.interval:
                 q0, f0 = t.hist_q.pop(0), t.hist_f.pop(0)
                 y = float(Ju_of(i) @ (q - q0))
                 phi = -(float(force) - f0)
-                if y * phi >= 0 and abs(y) > self.y_noise:
+                # excitation gate, and sign consistency: y = c phi with c >= 0 needs y phi > 0
+                # (a force change against the motion is chatter or coupling, not stiffness)
+                if abs(y) > self.y_noise and abs(phi) > self.f_noise and y * phi > 0:
                     t.est.update(y, phi)
             t.age += 1
             new_tracks.append(t)
