@@ -54,6 +54,7 @@ CONTACT_CASES = {
                                   _contact(f=3.0, k=NAN, var=NAN, obj="band_high")],
     "opposing": lambda rng: [_contact(n=(0, 0, 1), f=5.0), _contact(n=(0, 0, -1), f=5.0, obj="cabinet/floor")],
     "nan force": lambda rng: [_contact(f=NAN)],
+    "finger": lambda rng: [_contact(link="panda_leftfinger", f=1.0)],  # a body of the robot: admitted
 }
 
 
@@ -132,6 +133,8 @@ def _fuzz(probe, launch, cases, goals=True):
         assert any("rejected" in m for m in messages[case]), (case, messages[case])
     for case in {"huge force", "negative force", "bad stiffness"} & set(cases):
         assert any("clamped" in m or "rigid" in m for m in messages[case]), (case, messages[case])
+    if "finger" in cases:
+        assert not any("rejected" in m for m in messages["finger"]), messages["finger"]
     if "200 contacts" in cases:
         assert any("merged" in m for m in messages["200 contacts"]), messages["200 contacts"]
     if goals:

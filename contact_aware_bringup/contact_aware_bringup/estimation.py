@@ -39,12 +39,12 @@ from pathlib import Path
 import numpy as np
 
 from contact_aware_control.robot_model import RobotModel
-from contact_aware_msgs.msg import ControllerStatus
 from contact_aware_control.stiffness_estimation import StiffnessEstimator
 from franka_sim_bridge import ros_interface as ri
 from franka_sim_bridge.config import load_robot
 
 from .bag import messages
+from .report import RunData, match_estimates, within_factor
 
 ORACLE_WINDOWS = (20, 50, 100, 200, 500)  # ticks
 RIGID_FACTOR = 10.0
@@ -147,11 +147,27 @@ def _interval_checks(k, sd, truth, z=2.0):
     return covered, safe
 
 
+def _band_figures(per_key):
+    """``per_key``: "link/band" -> (estimate, variance, truth) arrays of the samples to judge.
+    The figures of the module docstring, pooled and per contact link."""
+    per_key = {k: v for k, v in per_key.items() if len(v[0])}
+    out = {"band_samples": 0, "per_link": {}}
+    if not per_key:
+        return out
+    for key, (k, var, tr) in per_key.items():
+        out["per_link"][key] = {"samples": int(len(k)), "within2": within_factor(k / tr),
+                                "median_ratio": float(np.median(k / tr))}
+    k, var, tr = (np.concatenate(x) for x in zip(*per_key.values()))
+    cov, safe = _interval_checks(k, np.sqrt(np.maximum(var, 0.0)), tr)
+    out.update(band_samples=int(len(k)), within2=within_factor(k / tr), median_ratio=float(np.median(k / tr)),
+               coverage=float(np.mean(cov)), stiff_end_safe=float(np.mean(safe)))
+    return out
+
+
 def figures(series, min_force=0.5, oracle=False):
     """The figures of the module docstring over one run's replay."""
-    ratios, covered, safe_side, oracle_ratios = [], [], [], []
+    per_key, oracle_ratios = {}, []
     band_k_max = 0.0
-    per_link = {}
     for key, s in series.items():
         if key.split("/", 1)[1].startswith("cabinet/"):
             continue
@@ -159,27 +175,13 @@ def figures(series, min_force=0.5, oracle=False):
         if not np.any(ok):
             continue
         band_k_max = max(band_k_max, float(np.max(s["truth"][ok])))
-        r = s["estimate"][ok] / s["truth"][ok]
-        k, tr = s["estimate"][ok], s["truth"][ok]
-        sd = np.sqrt(np.maximum(s["variance"][ok], 0.0))
-        cov, safe = _interval_checks(k, sd, tr)
-        ratios.append(r)
-        covered.append(cov)
-        safe_side.append(safe)
-        per_link[key] = {"samples": int(ok.sum()),
-                         "within2": float(np.mean(np.abs(np.log(r)) <= math.log(2))),
-                         "median_ratio": float(np.median(r))}
+        per_key[key] = (s["estimate"][ok], s["variance"][ok], s["truth"][ok])
         if oracle:
             oracle_ratios.append(oracle_stiffness(s)[ok] / s["truth"][ok])
-    out = {"band_samples": 0, "per_link": per_link}
-    if ratios:
-        r = np.concatenate(ratios)
-        out.update(band_samples=int(len(r)), within2=float(np.mean(np.abs(np.log(r)) <= math.log(2))),
-                   median_ratio=float(np.median(r)), coverage=float(np.mean(np.concatenate(covered))),
-                   stiff_end_safe=float(np.mean(np.concatenate(safe_side))))
+    out = _band_figures(per_key)
     if oracle_ratios:
         o = np.concatenate(oracle_ratios)
-        out["oracle_within2"] = float(np.mean(np.abs(np.log(o)) <= math.log(2)))
+        out["oracle_within2"] = within_factor(o)  # a sample without an oracle value counts as outside
         out["oracle_median_ratio"] = float(np.nanmedian(o))
     rises = []
     for key, s in series.items():
@@ -213,53 +215,20 @@ def pooled(results):
     return tot
 
 
-def online_figures(bag, min_force=0.5, at_bound=0.9):
+def online_figures(bag, min_force=0.5):
     """The figures of the module docstring for the estimates the estimator node published
-    during the run (``/contacts/estimated``, paired with ``/sim/contacts`` by stamp, link and
-    object), and the time spent at the bound: the share of the execution's ground-truth ticks
-    whose largest force is at least ``at_bound`` x the force limit (from the controller's
-    status)."""
-    truth, est = {}, {}
-    f_max, tracking = math.nan, []
-    for m in messages(bag, topics={ri.SIM_CONTACTS, ri.CONTACTS_ESTIMATED, ri.CONTROLLER_STATUS}):
-        msg = m.message
-        if m.topic == ri.CONTROLLER_STATUS:
-            if msg.force_limit > 0:
-                f_max = msg.force_limit
-            tracking.append((ri.seconds_from_stamp(msg.header.stamp), msg.mode == ControllerStatus.MODE_TRACKING))
-            continue
-        stamp = round(ri.seconds_from_stamp(msg.header.stamp) * 1e6)
-        d = truth if m.topic == ri.SIM_CONTACTS else est
-        d[stamp] = {(c.link, c.object): (float(c.force), float(c.stiffness), float(c.stiffness_variance))
-                    for c in msg.contacts}
-    ratio, covered, safe_side = [], [], []
-    per_link = defaultdict(list)
-    for stamp, cs in est.items():
-        for key, (_, k, var) in cs.items():
-            tr = truth.get(stamp, {}).get(key)
-            if tr is None or key[1].startswith("cabinet/") or tr[0] < min_force or not (tr[1] > 0):
-                continue
-            if not math.isfinite(tr[1]):
-                continue
-            ratio.append(k / tr[1])
-            per_link[f"{key[0]}/{key[1]}"].append(k / tr[1])
-            cov, safe = _interval_checks([k], [math.sqrt(var) if var >= 0 else math.nan], [tr[1]])
-            covered.append(bool(cov[0]))
-            safe_side.append(bool(safe[0]))
-    out = {"band_samples": len(ratio)}
-    if ratio:
-        r = np.array(ratio)
-        out.update(within2=float(np.mean(np.abs(np.log(r)) <= math.log(2))), median_ratio=float(np.median(r)),
-                   coverage=float(np.mean(covered)), stiff_end_safe=float(np.mean(safe_side)),
-                   per_link={k: {"samples": len(v), "median_ratio": float(np.median(v)),
-                                 "within2": float(np.mean(np.abs(np.log(v)) <= math.log(2)))}
-                             for k, v in per_link.items()})
-    spans = [t for t, on in tracking if on]
-    if spans and math.isfinite(f_max):
-        t0, t1 = min(spans), max(spans)
-        ticks = [max((c[0] for c in cs.values()), default=0.0) for st, cs in truth.items() if t0 <= st * 1e-6 <= t1]
-        if ticks:
-            out["time_at_bound"] = float(np.mean(np.array(ticks) >= at_bound * f_max))
+    during the run (``/contacts/estimated`` against ``/sim/contacts``, read by the report's
+    ``RunData``), and ``time_at_bound`` (``RunData.time_at_bound``)."""
+    d = RunData(bag)
+    per_key = {}
+    for key, est in d.est_k.items():
+        e, tr = match_estimates(est, d.truth_k.get(key, []))
+        ok = tr[:, 2] >= min_force
+        per_key[key] = (e[ok, 1], e[ok, 2], tr[ok, 1])
+    out = _band_figures(per_key)
+    share = d.time_at_bound()[1]
+    if math.isfinite(share):
+        out["time_at_bound"] = share
     return out
 
 

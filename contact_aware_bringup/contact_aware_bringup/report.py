@@ -51,7 +51,7 @@ class RunData:
 
     def __init__(self, bag):
         self.forces = defaultdict(list)        # "link/object" -> [(t, f)]
-        self.truth_k = defaultdict(list)       # "link/band" -> [(t, true normal stiffness)]
+        self.truth_k = defaultdict(list)       # "link/band" -> [(t, true normal stiffness, force)]
         self.est_k = defaultdict(list)         # "link/band" -> [(t, k, variance)]
         self.status = []                       # (t, mode, tracking_error, q, q_ref, force_limit)
         self.bands = defaultdict(list)         # name -> [(t, length)]
@@ -72,7 +72,7 @@ class RunData:
                 for c in msg.contacts:
                     self.forces[f"{c.link}/{c.object}"].append((t, c.force))
                     if c.object.startswith("band"):
-                        self.truth_k[f"{c.link}/{c.object}"].append((t, c.stiffness))
+                        self.truth_k[f"{c.link}/{c.object}"].append((t, c.stiffness, c.force))
             elif m.topic == TOPICS["estimated"]:
                 for c in msg.contacts:
                     if c.object.startswith("band"):
@@ -113,17 +113,31 @@ class RunData:
         return max((f for series in self.forces.values() for _, f in series), default=0.0)
 
 
-def estimate_to_truth(est, truth, max_gap=0.005) -> np.ndarray:
-    """estimate / truth at each estimate with a finite truth at most ``max_gap`` s away."""
+def match_estimates(est, truth, max_gap=0.005) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of ``est`` ((t, k, ...)) paired with the ``truth`` row ((t, k, ...)) nearest in time,
+    at most ``max_gap`` s away, where the truth is finite and positive and the estimate a
+    number: (matched estimate rows, matched truth rows)."""
     if not est or not truth:
-        return np.zeros(0)
+        return np.zeros((0, 3)), np.zeros((0, 3))
     e, tr = np.array(est, float), np.array(truth, float)
     tr = tr[np.argsort(tr[:, 0], kind="stable")]
     i = np.clip(np.searchsorted(tr[:, 0], e[:, 0]), 1, len(tr) - 1) if len(tr) > 1 else np.zeros(len(e), int)
     if len(tr) > 1:
         i = np.where(np.abs(tr[i - 1, 0] - e[:, 0]) < np.abs(tr[i, 0] - e[:, 0]), i - 1, i)
     ok = (np.abs(tr[i, 0] - e[:, 0]) <= max_gap) & np.isfinite(tr[i, 1]) & (tr[i, 1] > 0) & ~np.isnan(e[:, 1])
-    return e[ok, 1] / tr[i[ok], 1]
+    return e[ok], tr[i[ok]]
+
+
+def estimate_to_truth(est, truth, max_gap=0.005) -> np.ndarray:
+    """estimate / truth at each estimate with a finite truth at most ``max_gap`` s away."""
+    e, tr = match_estimates(est, truth, max_gap)
+    return e[:, 1] / tr[:, 1]
+
+
+def within_factor(ratio, factor=2.0) -> float:
+    """Share of ``ratio`` (estimate / truth) within a factor ``factor`` of 1 (nan if empty)."""
+    ratio = np.asarray(ratio, float)
+    return float(np.mean(np.abs(np.log(ratio)) <= math.log(factor))) if ratio.size else math.nan
 
 
 def _plt():
@@ -273,7 +287,7 @@ def text_summary(d: RunData, scene=None) -> tuple[str, dict]:
         t, k, var = d.est_k[key][-1]
         truth = d.truth_k[key][-1][1] if d.truth_k.get(key) else math.nan
         ratio = estimate_to_truth(d.est_k[key], d.truth_k.get(key, []))
-        within2 = float(np.mean(np.abs(np.log(ratio)) <= math.log(2.0))) if len(ratio) else math.nan
+        within2 = within_factor(ratio)
         median = float(np.median(ratio)) if len(ratio) else math.nan
         lines.append(f"stiffness {key}: last estimate {k:.1f} N/m (sd {math.sqrt(max(var, 0)):.1f}), "
                      f"simulator truth {truth:.1f} N/m; over the contact, estimate/truth median {median:.2f}, "

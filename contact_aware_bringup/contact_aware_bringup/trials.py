@@ -282,16 +282,14 @@ def totals(rows) -> dict:
 
 
 def _estimation_totals(rows) -> dict:
-    """Sample-weighted share within a factor 2 and 2-sigma coverage over the runs' band
-    contacts, the median of the runs' median estimate/truth, the median time at the bound."""
-    est = [r.get("estimation") or {} for r in rows]
-    n = sum(e.get("band_samples", 0) for e in est)
-    out = {}
-    if n:
-        for k in ("within2", "coverage", "stiff_end_safe"):
-            out[f"estimate_{k}"] = sum(e.get(k, 0.0) * e.get("band_samples", 0) for e in est) / n
-        out["estimate_median_ratio"] = float(np.median([e["median_ratio"] for e in est if "median_ratio" in e]))
-    tab = [e["time_at_bound"] for e in est if "time_at_bound" in e]
+    """The runs' estimation figures pooled (``estimation.pooled``), named ``estimate_*``."""
+    from .estimation import pooled
+
+    tot = pooled([r["estimation"] for r in rows if r.get("estimation", {}).get("band_samples")])
+    names = {"within2": "estimate_within2", "coverage": "estimate_coverage",
+             "stiff_end_safe": "estimate_stiff_end_safe", "median_of_run_medians": "estimate_median_ratio"}
+    out = {names[k]: v for k, v in tot.items() if k in names}
+    tab = [r["estimation"]["time_at_bound"] for r in rows if "time_at_bound" in r.get("estimation", {})]
     if tab:
         out["median_time_at_bound"] = float(np.median(tab))
     return out

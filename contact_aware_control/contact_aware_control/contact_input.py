@@ -94,70 +94,58 @@ def merge_contacts(contacts: list[ContactInput], max_contacts: int) -> tuple[lis
     """Merge per (link, object), or per link, when there are more than ``max_contacts``."""
     if len(contacts) <= max_contacts:
         return contacts, 0
-    arrays = [np.array([getattr(c, a) for c in contacts], float)
-              for a in ("position", "normal", "force", "stiffness", "stiffness_variance")]
-    out = _merged(contacts, *arrays, max_contacts)
-    return out, len(contacts) - len(out)
-
-
-def _merged(contacts, P, N, F, K, V, max_contacts):
+    P, N, F, K, V = (np.array([getattr(c, a) for c in contacts], float)
+                     for a in ("position", "normal", "force", "stiffness", "stiffness_variance"))
     links, objects = [c.link for c in contacts], [c.object for c in contacts]
     first, pos, nrm, f, k, v, objs = _merge_arrays(_group_keys(links, objects, max_contacts), P, N, F, K, V,
                                                    objects)
-    return [ContactInput(links[first[j]], pos[j], nrm[j], float(f[j]), float(k[j]), objs[j], float(v[j]))
-            for j in range(len(f))]
+    out = [ContactInput(links[first[j]], pos[j], nrm[j], float(f[j]), float(k[j]), objs[j], float(v[j]))
+           for j in range(len(f))]
+    return out, len(contacts) - len(out)
 
 
 def admit(contacts: list[ContactInput], links, limits: ContactLimits) -> Admission:
-    """Check, clamp and bound the contact estimates of one tick (module docstring). The checks
-    are vectorised over the contacts; a set larger than ``max_input`` is rejected outright."""
+    """Check, clamp and bound the contact estimates of one tick (module docstring).
+
+    One scalar pass over the contacts (a tick has a handful: numpy's per-call overhead would cost
+    more than the checks); the given contacts are adjusted in place (normal normalised, force and
+    stiffness clamped) and returned, so nothing is built twice. Only a set above ``max_contacts``
+    goes through the vectorised merge."""
     m = len(contacts)
-    if m == 0:
-        return Admission([])
     if m > limits.max_input:
         return Admission(None, f"{m} contacts in one estimate, more than the {limits.max_input} accepted")
-    unknown = [c.link for c in contacts if c.link not in links]
-    if unknown:
-        return Admission(None, f"contact on unknown link '{unknown[0]}'")
-    try:
-        P = np.array([c.position for c in contacts], float).reshape(m, 3)
-        N = np.array([c.normal for c in contacts], float).reshape(m, 3)
-    except ValueError:
-        return Admission(None, "contact position or normal is not a 3-vector")
-    F = np.array([c.force for c in contacts], float)
-    K = np.array([c.stiffness for c in contacts], float)
-    V = np.array([c.stiffness_variance for c in contacts], float)
-    bad = ~(np.isfinite(P).all(axis=1) & np.isfinite(N).all(axis=1))
-    if bad.any():
-        return Admission(None, f"contact on '{contacts[int(np.argmax(bad))].link}' with a non-finite "
-                               "position or normal")
-    nn = np.linalg.norm(N, axis=1)
-    if (nn < 0.5).any():
-        i = int(np.argmin(nn))
-        return Admission(None, f"contact on '{contacts[i].link}' with a normal of length {nn[i]:.3g}")
-    dist = np.linalg.norm(P, axis=1)
-    if (dist > limits.max_distance).any():
-        i = int(np.argmax(dist))
-        return Admission(None, f"contact on '{contacts[i].link}' {dist[i]:.3g} m from the base, "
-                               f"beyond {limits.max_distance:g} m")
-    if np.isnan(F).any():
-        return Admission(None, f"contact on '{contacts[int(np.argmax(np.isnan(F)))].link}' with a force "
-                               "that is not a number")
     clamped = []
-    for i in np.flatnonzero(F < 0.0)[:3]:
-        clamped.append(f"negative force {F[i]:.3g} N on '{contacts[i].link}' clamped to 0")
-    for i in np.flatnonzero(F > limits.max_force)[:3]:
-        clamped.append(f"force {F[i]:.3g} N on '{contacts[i].link}' clamped to {limits.max_force:g} N")
-    soft_bad = (K <= 0) | (V < 0)  # nan is "unknown" (rigid) by the message's contract, not an error
-    for i in np.flatnonzero(soft_bad)[:3]:
-        clamped.append(f"stiffness {K[i]:.3g} N/m (variance {V[i]:.3g}) on '{contacts[i].link}' treated as rigid")
-    F = np.clip(F, 0.0, limits.max_force)
-    K = np.where(soft_bad, np.inf, K)
-    V = np.where(soft_bad, np.inf, V)
-    N = N / nn[:, None]
+    for c in contacts:
+        if c.link not in links:
+            return Admission(None, f"contact on unknown link '{c.link}'")
+        px, py, pz = (float(v) for v in c.position)
+        nx, ny, nz = (float(v) for v in c.normal)
+        if not all(map(math.isfinite, (px, py, pz, nx, ny, nz))):
+            return Admission(None, f"contact on '{c.link}' with a non-finite position or normal")
+        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if nn < 0.5:
+            return Admission(None, f"contact on '{c.link}' with a normal of length {nn:.3g}")
+        dist = math.sqrt(px * px + py * py + pz * pz)
+        if dist > limits.max_distance:
+            return Admission(None, f"contact on '{c.link}' {dist:.3g} m from the base, "
+                                   f"beyond {limits.max_distance:g} m")
+        f = float(c.force)
+        if math.isnan(f):
+            return Admission(None, f"contact on '{c.link}' with a force that is not a number")
+        if f < 0.0:
+            clamped.append(f"negative force {f:.3g} N on '{c.link}' clamped to 0")
+            f = 0.0
+        elif f > limits.max_force:
+            clamped.append(f"force {f:.3g} N on '{c.link}' clamped to {limits.max_force:g} N")
+            f = limits.max_force
+        k, var = float(c.stiffness), float(c.stiffness_variance)
+        if k <= 0 or var < 0:  # nan is "unknown" (rigid) by the message's contract, not an error
+            clamped.append(f"stiffness {k:.3g} N/m (variance {var:.3g}) on '{c.link}' treated as rigid")
+            k, var = math.inf, math.inf
+        c.position = np.array((px, py, pz))
+        c.normal = np.array((nx / nn, ny / nn, nz / nn))
+        c.force, c.stiffness, c.stiffness_variance = f, k, var
     if m > limits.max_contacts:
-        out = _merged(contacts, P, N, F, K, V, limits.max_contacts)
-        return Admission(out, "", clamped, m - len(out))
-    out = [ContactInput(c.link, P[i], N[i], float(F[i]), float(K[i]), c.object, float(V[i]))
-           for i, c in enumerate(contacts)]
-    return Admission(out, "", clamped, 0)
+        out, merged = merge_contacts(contacts, limits.max_contacts)
+        return Admission(out, "", clamped[:3], merged)
+    return Admission(list(contacts), "", clamped[:3], 0)

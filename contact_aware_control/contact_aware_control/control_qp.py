@@ -121,7 +121,7 @@ def add_contact_dynamics(P: _Problem, Kq, q, q_cmd, contacts):
         P.H[P.id, P.id] += 1e-9 * np.eye(m)
 
 
-def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_release, cap_excess=True):
+def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_release, relaxed=False):
     """Inequalities 0 <= f + d - s <= f_max and s >= 0; objective w_s ||s||^2 + w_1 1^T s.
 
     The lower bound f' >= 0 keeps the model from predicting a pulling contact (with several
@@ -131,8 +131,10 @@ def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_rel
 
     The slack is capped at the contact's present excess, ``s <= max(0, f - f_max)``: a contact
     that appears at or above its bound (an impact, a band that slid onto the link) may keep its
-    force for a tick but never grows (``f' <= f``), and the slack's cost releases it. Without
-    the cap (``cap_excess=False``, the relaxed retry) only the cost stands against pushing."""
+    force for a tick but never grows (``f' <= f``), and the slack's cost releases it.
+
+    ``relaxed`` (the retry after an infeasible solve) drops both the lower bound ``f' >= 0`` and
+    the cap; only the slack's cost then stands against pushing."""
     n, m = P.n, P.m
     for i, c in enumerate(contacts):
         row = n + i
@@ -141,11 +143,11 @@ def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_rel
         P.C[row, 2 * n + m + i] = -1.0
         bound = f_max if c.f_max is None else min(f_max, c.f_max)
         P.u[row] = bound - c.force
-        P.l[row] = -c.force if c.force >= f_release else -1e20
+        P.l[row] = -c.force if (c.force >= f_release and not relaxed) else -1e20
         srow = n + m + i
         P.C[srow, :] = 0.0
         P.C[srow, 2 * n + m + i] = 1.0
-        P.l[srow], P.u[srow] = 0.0, (max(0.0, c.force - bound) if cap_excess else 1e20)
+        P.l[srow], P.u[srow] = 0.0, (1e20 if relaxed else max(0.0, c.force - bound))
     if m:
         P.H[P.is_, P.is_] += 2.0 * w_slack * np.eye(m)
         P.g[P.is_] += w_slack_linear
@@ -204,13 +206,12 @@ class ContactAwareQP:
         q_hold = np.clip(np.nan_to_num(q_cmd, nan=0.0), self.q_min, self.q_max)
         return QPResult(q_hold, q_hold.copy(), np.zeros(0), 1, msg, time.perf_counter() - t0)
 
-    def _assemble(self, P, q, q_cmd, q_ref, contacts, f_max, f_release, lo, hi):
+    def _assemble(self, P, q, q_cmd, q_ref, contacts, f_max, relaxed, lo, hi):
         P.reset()
         add_tracking(P, q_cmd, q_ref)
         add_smoothing(P, self.eps)
         add_contact_dynamics(P, self.Kq, q, q_cmd, contacts)
-        add_force_bound(P, contacts, f_max, self.w_slack, self.w_slack_linear, f_release,
-                        cap_excess=f_release == self.f_release)
+        add_force_bound(P, contacts, f_max, self.w_slack, self.w_slack_linear, self.f_release, relaxed)
         P.l[:self.n], P.u[:self.n] = lo, hi
 
     def solve(self, q, q_cmd, q_ref, contacts: list[ContactTerm], f_max: float) -> QPResult:
@@ -233,11 +234,11 @@ class ContactAwareQP:
         # the contact model within the step bound (the model predicts one contact unloading while
         # another presses); the QP is then primal infeasible. The second solve drops f' >= 0 and
         # the cap on the slack (the force bound keeps its slack) rather than holding the arm.
-        for f_release in (self.f_release, float("inf")):
-            if f_release != self.f_release:
+        for relaxed in (False, True):
+            if relaxed:
                 P, qp = self._solver(m, fresh=True)  # a failed solver's state is not reused
-            self._assemble(P, q, q_cmd, q_ref, contacts, f_max, f_release, lo, hi)
-            if self._warm[m] and f_release == self.f_release:
+            self._assemble(P, q, q_cmd, q_ref, contacts, f_max, relaxed, lo, hi)
+            if self._warm[m] and not relaxed:
                 qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
                 qp.update(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
             else:

@@ -63,8 +63,8 @@ class ControllerCore:
                  restricted_link_force=2.0, stiffness_confidence=2.0, model: RobotModel | None = None,
                  **law_kw):
         self.robot = robot
-        # The QP's contact model uses the stiff end of each estimate's interval, K + z sd(K) in
-        # compliance (stiffness_estimation.stiff_end): an underestimated stiffness would let the
+        # The QP's contact model uses the stiff end of each estimate's interval, K + z sd(K)
+        # (stiffness_estimation.stiff_end): an underestimated stiffness would let the
         # real force rise past the predicted one; an overestimated one only slows the approach.
         if not (math.isfinite(stiffness_confidence) and stiffness_confidence >= 0):
             raise ValueError("stiffness_confidence must be a finite number >= 0")

@@ -112,7 +112,7 @@ class ControllerNode(Node):
                                         int(gp("max_contacts")))
         except ValueError as e:
             raise ConfigError(str(e)) from None
-        self.links = set(self.robot.link_names)
+        self.links = self.core.model.body_frames
 
         # One single-threaded executor: a two-thread executor with separate callback groups for
         # the tick and the goals was tried and made the lockstep tick 2-3 times slower and

@@ -32,6 +32,9 @@ class RobotModel:
             if not self.model.existFrame(link):
                 raise ValueError(f"robot description has no frame '{link}'")
         self._frame = {f.name: i for i, f in enumerate(self.model.frames)}
+        # the links a contact can be on: every body of the description, the fingers included
+        # (they are bodies of locked joints, not in the config's link_names)
+        self.body_frames = frozenset(f.name for f in self.model.frames if f.type == pin.FrameType.BODY)
         self.ee_frame_id = self._frame[robot.ee_frame]
         # cross-check of the config against the description (Franka datasheet values)
         lo, hi = self.model.lowerPositionLimit, self.model.upperPositionLimit

@@ -6,10 +6,11 @@ import pytest
 
 from contact_aware_control.contact_input import ContactLimits, admit, merge_contacts
 from contact_aware_control.controller import ContactInput
+from contact_aware_control.robot_model import RobotModel
 from franka_sim_bridge.config import load_robot
 
 R = load_robot("panda")
-LINKS = set(R.link_names)
+LINKS = RobotModel(R).body_frames  # what the controller node admits
 
 
 def c(link="panda_link5", p=(0.3, 0.0, 0.5), n=(0.0, 0.0, 2.0), f=1.0, k=math.inf, var=0.0, obj="band_low"):
@@ -27,6 +28,12 @@ def c(link="panda_link5", p=(0.3, 0.0, 0.5), n=(0.0, 0.0, 2.0), f=1.0, k=math.in
 def test_malformed_contacts_reject_the_set(contact, reason):
     a = admit([c(), contact], LINKS, ContactLimits())
     assert a.contacts is None and reason in a.rejected
+
+
+def test_contacts_on_every_body_are_admitted_fingers_included():
+    a = admit([c(link=l) for l in ("panda_link7", "panda_hand", "panda_leftfinger", "panda_rightfinger")],
+              LINKS, ContactLimits())
+    assert a.contacts is not None and len(a.contacts) == 4, a.rejected
 
 
 def test_too_many_contacts_reject_the_set():

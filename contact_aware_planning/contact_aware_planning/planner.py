@@ -17,7 +17,7 @@ from .bitrrt import BiTRRTParams, ContactAwareBiTRRT, state_distance
 from .goal_optimization import optimize_goal
 from .ik import IKSolver, pose_se3
 from .planning_scene import PlanningScene
-from .postprocess import (densify, impact_safe_timing, impact_speed, shortcut, time_parameterize,
+from .postprocess import (densify, impact_speed, shortcut, speed_limited_timing, time_parameterize,
                           transition_speed)
 from .band_model import NO_CONTACT
 from .validity import MODES, StateEvaluator
@@ -285,11 +285,13 @@ class ReachPlanner:
         rng = np.random.default_rng(seed + 1)
         path = shortcut(path, planner.motion_valid, lambda q: planner._eval(q).cost, rng)
         times, pos, vel = time_parameterize(path, self.robot.dq_max, self.velocity_scale)
+        limits = []
         if np.any(self.impact_distance > 0):
-            times, pos, vel = impact_safe_timing(times, pos, self.near_displacement, self.v_impact)
+            limits.append((self.near_displacement, self.v_impact))
         if self.v_transition > 0:
-            times, pos, vel = impact_safe_timing(
-                times, pos, lambda a, b: self.transition_displacement(planner._eval, a, b), self.v_transition)
+            limits.append((lambda a, b: self.transition_displacement(planner._eval, a, b), self.v_transition))
+        if limits:
+            times, pos, vel = speed_limited_timing(times, pos, limits)
         stretch, cost = 0.0, 0.0
         for a, b in zip(path[:-1], path[1:]):
             ea, eb = planner._eval(a), planner._eval(b)

@@ -5,10 +5,10 @@ valid at the checking resolution and its largest band deformation does not excee
 part of the path it replaces (so validity is kept and band deformation is not raised).
 ``time_parameterize``: piecewise-linear timing where each segment lasts as long as its slowest
 joint needs at ``velocity_scale`` times the joint velocity limit.
-``impact_safe_timing``: slows the parts of a timed path where robot points pass within the
-cabinet's pose uncertainty of the nominal cabinet, so that an impact there stays below f_max;
-with ``transition_speed`` it also slows the parts where the band model predicts a change of the
-set of links a band touches.
+``speed_limited_timing``: slows the parts of a timed path where given robot points move too fast:
+those within the cabinet's pose uncertainty of the nominal cabinet (``impact_safe_timing``, so
+that an impact there stays below f_max) and those of links that gain or lose a band
+(``transition_speed``), in one pass.
 """
 from __future__ import annotations
 
@@ -112,30 +112,37 @@ def transition_speed(f_max: float, band_stiffness: float, reaction_time=0.003, s
     return share * f_max / (4.0 * band_stiffness * reaction_time)
 
 
-def impact_safe_timing(times, path, near_displacement, v_impact, resolution=0.01):
-    """Stretches the timing of a piecewise-linear path so that no robot point near an uncertain
-    obstacle moves faster than ``v_impact`` (m/s).
+def speed_limited_timing(times, path, limits, resolution=0.01):
+    """Stretches the timing of a piecewise-linear path so that, for each ``(displacement, v)``
+    of ``limits``, no robot point that ``displacement`` names moves faster than ``v`` (m/s).
 
-    ``near_displacement(qa, qb)`` is the largest displacement (m) between ``qa`` and ``qb`` of
-    the robot's surface points that are within the obstacle's pose uncertainty at ``qa`` or
-    ``qb`` (0 when none is). Each segment is checked in pieces of at most ``resolution`` rad;
-    a segment with a near point is replaced by its pieces, each lasting at least
-    ``displacement / v_impact``, so the slow-down is confined to the parts of the path near
-    the obstacle. Returns (times, positions, velocities) as ``time_parameterize`` does."""
+    ``displacement(qa, qb)`` is the largest displacement (m) between ``qa`` and ``qb`` of the
+    robot's surface points it concerns (0 when none). Each segment is checked in pieces of at
+    most ``resolution`` rad, once for all limits; a segment that needs it is replaced by its
+    pieces, each lasting at least the longest ``displacement / v``, so the slow-down is confined
+    to where it applies. Returns (times, positions, velocities) as ``time_parameterize`` does."""
     path = [np.asarray(q, float) for q in path]
     out_q, out_dt = [path[0]], []
     for k, (a, b) in enumerate(zip(path[:-1], path[1:])):
         dt = float(times[k + 1] - times[k])
         pieces = densify([a, b], resolution)
-        need = [near_displacement(p, r) / v_impact for p, r in zip(pieces[:-1], pieces[1:])]
-        if max(need) <= dt * (1.0 / (len(pieces) - 1)) + 1e-12:
+        need = [max((disp(p, r) / v for disp, v in limits), default=0.0)
+                for p, r in zip(pieces[:-1], pieces[1:])]
+        share = dt / (len(pieces) - 1)
+        if max(need) <= share + 1e-12:
             out_q.append(b)
             out_dt.append(dt)
             continue
-        share = dt / (len(pieces) - 1)
         for r, t_need in zip(pieces[1:], need):
             out_q.append(r)
             out_dt.append(max(share, t_need))
     t = np.concatenate([[0.0], np.cumsum(out_dt)])
     qs = np.array(out_q)
     return t, qs, waypoint_velocities(t, qs)
+
+
+def impact_safe_timing(times, path, near_displacement, v_impact, resolution=0.01):
+    """``speed_limited_timing`` with the one limit of an uncertain obstacle: no robot point
+    within its pose uncertainty (``near_displacement``, see ``ReachPlanner.near_displacement``)
+    moves faster than ``v_impact`` (m/s)."""
+    return speed_limited_timing(times, path, [(near_displacement, v_impact)], resolution)
