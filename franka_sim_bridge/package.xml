@@ -3,7 +3,7 @@
 <package format="3">
   <name>franka_sim_bridge</name>
   <version>0.1.0</version>
-  <description>MuJoCo scene builder (Panda + cabinet + elastic bands) and a simulator node that speaks the Franka driver's topics.</description>
+  <description>A MuJoCo simulator node that speaks the Franka driver's topics (franka_ros2), with the ground-truth contacts on /sim/contacts.</description>
   <maintainer email="robotics@example.com">Contact-aware team</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,10 +13,10 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>contact_aware_msgs</exec_depend>
+  <exec_depend>contact_aware_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>mujoco</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-
+  <exec_depend>python3-mujoco-pip</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -68,7 +68,7 @@ if [ "$(cat "$VENV/.stamp-msgs" 2>/dev/null)" != "$msgs_hash" ]; then
 fi
 
 # --- editable installs of the ament_python packages --------------------------------------------
-PKGS=(franka_sim_bridge contact_aware_control contact_aware_planning contact_aware_bringup)
+PKGS=(contact_aware_common franka_sim_bridge contact_aware_control contact_aware_planning contact_aware_bringup)
 pkg_hash=$(hash_of $(for p in "${PKGS[@]}"; do echo "$p/setup.py" "$p/setup.cfg" "$p/package.xml"; done))
 if [ "$(cat "$VENV/.stamp-packages" 2>/dev/null)" != "$pkg_hash" ]; then
   log "installing the Python packages (editable)"

@@ -9,7 +9,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from contact_aware_msgs.action import ExecuteTrajectory
 from contact_aware_msgs.msg import ContactArray, ControllerStatus
-from franka_sim_bridge import ros_interface as ri
+from contact_aware_common import ros_interface as ri
 
 RELIABLE = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 

@@ -15,8 +15,8 @@ from std_msgs.msg import Float64MultiArray
 
 from contact_aware_msgs.action import ExecuteTrajectory
 from contact_aware_msgs.msg import Contact, ContactArray, ControllerStatus
-from franka_sim_bridge import ros_interface as ri
-from franka_sim_bridge.config import load_robot
+from contact_aware_common import ros_interface as ri
+from contact_aware_common.config import load_robot
 from test.control_helpers import RELIABLE, trajectory_msg, wait_ready
 
 R = load_robot("panda")

@@ -10,8 +10,8 @@ from sensor_msgs.msg import JointState
 from contact_aware_bringup.control_stack import start_stack, stop_stack
 from contact_aware_msgs.action import ExecuteTrajectory
 from contact_aware_msgs.msg import ContactArray, ControllerStatus
-from franka_sim_bridge import ros_interface as ri
-from franka_sim_bridge.config import load_robot
+from contact_aware_common import ros_interface as ri
+from contact_aware_common.config import load_robot
 from std_msgs.msg import Float64MultiArray
 
 from test.control_helpers import (RELIABLE, execute, peak_force, record_ground_truth, trajectory_msg,

@@ -15,7 +15,8 @@ import pytest
 
 from contact_aware_bringup import bag
 from contact_aware_bringup.processes import ros_env
-from franka_sim_bridge.config import load_scene
+from contact_aware_common.config import load_scene
+from test.bag_helpers import rosbags_read
 
 
 def _demo(run_dir, *args, tag=None):
@@ -66,13 +67,21 @@ def test_demo_reaches_the_goal_with_bounded_contact_forces(demo_run):
 
 def test_demo_bag_and_report_exist_and_match_the_summary(demo_run):
     _, out, run_dir, s = demo_run
-    path = run_dir / "run.mcap"
-    assert path.is_file()
-    counts = bag.summary(path)["topics"]
+    # the run directory is a rosbag2 bag directory
+    assert (run_dir / "metadata.yaml").is_file() and (run_dir / f"{run_dir.name}_0.mcap").is_file()
+    counts = bag.summary(run_dir)["topics"]
     for topic in ("/franka/joint_states", "/sim/contacts", "/contacts/estimated", "/contact_aware_controller/status",
                   "/joint_impedance_controller/commands", "/sim/bands", "/clock",
-                  "/contact_aware_planner/planned_trajectory"):
+                  "/contact_aware_planner/planned_trajectory",
+                  "/contact_aware_controller/execute_trajectory/_action/feedback",
+                  "/contact_aware_planner/plan_reach/_action/feedback"):
         assert counts.get(topic, {}).get("count", 0) > 0, (topic, counts)
+    # an independent reader (rosbags) opens the directory and decodes every message
+    decoded, meta = rosbags_read(run_dir)
+    assert {t: n for t, (_, n) in meta.items()} == {t: v["count"] for t, v in counts.items()}
+    assert {t: len(v) for t, v in decoded.items()} == {t: v["count"] for t, v in counts.items()}
+    assert decoded["/contact_aware_controller/execute_trajectory/_action/feedback"][-1].feedback.progress > 0.9
+    assert s["bag_messages"] == sum(v["count"] for v in counts.values())
     # the summary's figures, recomputed from the bag independently of the report
     peak, last_pose, planned = 0.0, None, None
     for m in bag.messages(path, topics={"/sim/contacts", "/franka_robot_state_broadcaster/current_pose",
@@ -121,7 +130,7 @@ def test_ctrl_c_on_the_demo_leaves_no_process(tmp_path):
     assert "interrupted" in rest
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["interrupted"] and not s["success"]
-    assert (tmp_path / "run" / "run.mcap").is_file()
+    assert (tmp_path / "run" / "metadata.yaml").is_file()  # the recorder stopped cleanly
 
 
 def test_report_of_a_file_that_is_no_bag_is_a_clear_error(tmp_path):
@@ -155,7 +164,7 @@ def test_a_failed_plan_is_reported_and_nothing_moves(tmp_path):
     assert s["plan"]["error_code"] in (3, 4) and s["plan"]["mode"] == "-"  # NO_PATH or TIMEOUT
     assert "execution" not in s and not s["success"]
     # the arm held its start: the final pose is the first one of the bag
-    poses = [m.message.pose.position for m in bag.messages(tmp_path / "run" / "run.mcap",
+    poses = [m.message.pose.position for m in bag.messages(tmp_path / "run",
                                                            topics={"/franka_robot_state_broadcaster/current_pose"})]
     assert len(poses) >= 2  # lockstep: how many depends on how long the failed plan took
     assert np.linalg.norm([poses[-1].x - poses[0].x, poses[-1].y - poses[0].y, poses[-1].z - poses[0].z]) < 1e-3

@@ -14,7 +14,7 @@ sys.path.insert(0, str(ROOT / "contact_aware_control" / "test"))
 from closed_loop import run  # noqa: E402
 from contact_aware_planning.planner import ReachPlanner  # noqa: E402
 from contact_aware_planning.postprocess import impact_safe_timing, time_parameterize  # noqa: E402
-from franka_sim_bridge.config import load_robot, load_scene  # noqa: E402
+from contact_aware_common.config import load_robot, load_scene  # noqa: E402
 from franka_sim_bridge.simulator import FrankaSim  # noqa: E402
 
 F_MAX = 15.0

@@ -6,8 +6,8 @@ from visualization_msgs.msg import MarkerArray
 
 from contact_aware_bringup.demo import plan_goal
 from contact_aware_msgs.action import PlanReach
-from franka_sim_bridge import ros_interface as ri
-from franka_sim_bridge.config import load_robot, load_scene
+from contact_aware_common import ros_interface as ri
+from contact_aware_common.config import load_robot, load_scene
 
 from test.control_helpers import wait_ready
 

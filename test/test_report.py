@@ -11,7 +11,7 @@ from builtin_interfaces.msg import Duration
 from contact_aware_bringup.msgdefs import definition
 from contact_aware_bringup.report import make_report
 from contact_aware_msgs.msg import BandArray, Contact, ContactArray, ControllerStatus
-from franka_sim_bridge import ros_interface as ri
+from contact_aware_common import ros_interface as ri
 from geometry_msgs.msg import PoseStamped
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 

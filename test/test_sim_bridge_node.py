@@ -15,8 +15,8 @@ from std_msgs.msg import Float64MultiArray
 
 from contact_aware_bringup.processes import ros_env
 from contact_aware_msgs.msg import ContactArray
-from franka_sim_bridge import ros_interface as ri
-from franka_sim_bridge.config import config_dir, load_robot
+from contact_aware_common import ros_interface as ri
+from contact_aware_common.config import config_dir, load_robot
 
 SIM = "franka_sim_bridge.sim_bridge_node"
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)

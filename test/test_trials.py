@@ -12,7 +12,7 @@ import yaml
 
 from contact_aware_bringup import trials
 from contact_aware_bringup.processes import ros_env
-from franka_sim_bridge.config import config_dir, load_robot, load_scene
+from contact_aware_common.config import config_dir, load_robot, load_scene
 
 BANDS = ["band_low", "band_high"]
 # Three of the 50 variants of seed 1, among the fastest: 1 finds no plan in mode BELOW (the arm
@@ -88,7 +88,7 @@ def test_the_judge_fails_a_run_above_the_limit_or_away_from_the_goal(trial_run):
     assert peak > 1.0
     from pathlib import Path
 
-    bag = Path(r["run_dir"]) / "run.mcap"
+    bag = Path(r["run_dir"])  # a bag directory
     scene = load_scene(str(Path(r["run_dir"]) / "scene.yaml"))
     robot = load_robot(scene.robot)
     tight = trials.judge(bag, scene.goal.position, peak / 1.5, robot)  # the same run, a lower f_max

@@ -13,7 +13,7 @@ import signal
 import threading
 from pathlib import Path
 
-from franka_sim_bridge.ros_interface import ensure_local_discovery
+from contact_aware_common.ros_interface import ensure_local_discovery
 
 ensure_local_discovery()
 

@@ -9,7 +9,8 @@ end-effector error), and writes the report of the bag.
     python -m contact_aware_bringup.demo [--mode lockstep|realtime] [--plan-mode any|above|below|no_contact]
         [--force-limit 15] [--seed 0] [--out runs] [--run-dir DIR] [--no-report]
 
-Everything of a run goes to one directory: ``run.mcap``, ``summary.json``, ``report/`` (PNG
+Everything of a run goes to one directory, which is a rosbag2 bag directory
+(``<name>_0.mcap`` and ``metadata.yaml``, see ``bag``), with ``summary.json``, ``report/`` (PNG
 figures, ``report.txt``, rendered frames) and one log per node. Ctrl-C cancels the running goal
 and stops every process. Exit status 0 when the arm reached the goal within 1 cm with no contact
 force above 1.1 f_max.
@@ -28,12 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from franka_sim_bridge.ros_interface import ensure_local_discovery
+from contact_aware_common.ros_interface import ensure_local_discovery
 
 ensure_local_discovery()
 
-from franka_sim_bridge import ros_interface as ri  # noqa: E402
-from franka_sim_bridge.config import ConfigError, load_scene  # noqa: E402
+from contact_aware_common import ros_interface as ri  # noqa: E402
+from contact_aware_common.config import ConfigError, load_scene  # noqa: E402
 
 from .control_stack import start_stack, stop_stack  # noqa: E402
 from .processes import NodeProcess  # noqa: E402
@@ -146,10 +147,30 @@ def plan_goal(scene, mode, seed, time_limit):
     return g
 
 
+def _check_bag(procs, run_dir) -> tuple[int, str]:
+    """(messages in the run's bag, '' or why the bag fails the run): a recorder that failed to
+    record a topic, or a bag without messages, fails the run."""
+    from . import bag
+
+    rec = next((p for p in procs if p.name == "recorder"), None)
+    if rec is None:
+        return 0, "the recorder did not start"
+    try:
+        n = bag.summary(run_dir)["messages"]
+    except (bag.BagError, OSError) as e:
+        return 0, f"the run's bag cannot be read: {e}"
+    if rec.proc.returncode:
+        lines = [l for l in rec.output.splitlines() if "FAILED" in l or "cannot record" in l or "error" in l.lower()]
+        return n, f"the recorder exited with status {rec.proc.returncode}: " + (lines[-1] if lines else rec.output[-300:])
+    if n == 0:
+        return 0, f"the run's bag in {run_dir} holds no messages"
+    return n, ""
+
+
 def start_processes(a, scene, run_dir):
     sim_time = a.mode == "lockstep"
     procs = [NodeProcess("contact_aware_bringup.record",
-                         {"output": str(run_dir / "run.mcap"), "use_sim_time": sim_time},
+                         {"output": str(run_dir), "use_sim_time": sim_time},
                          name="recorder", log_path=run_dir / "recorder.log")]
     procs.append(NodeProcess("contact_aware_planning.planner_node",
                              {"scene": a.scene, "use_sim_time": sim_time,
@@ -172,7 +193,7 @@ def run(a, stop: threading.Event) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
     summary = {"scene": scene.name, "sim_mode": a.mode, "law": a.law, "force_limit": a.force_limit,
                "goal_position": [float(v) for v in scene.goal.position], "run_dir": str(run_dir),
-               "bag": str(run_dir / "run.mcap"), "interrupted": False}
+               "bag": str(run_dir), "interrupted": False}
     say = lambda *m: print("[demo]", *m, flush=True)  # noqa: E731
     say(f"run directory {run_dir}; starting simulator ({a.mode}, scene {scene.name}), estimator, "
         f"controller (f_max {a.force_limit} N), planner and recorder")
@@ -241,17 +262,22 @@ def run(a, stop: threading.Event) -> int:
         if line:
             say(f"{p.name}: {line.split('] ', 1)[-1][:300]}")
     summary["wall_time"] = time.monotonic() - t0
+    summary["bag_messages"], bag_error = _check_bag(procs, run_dir)
+    if bag_error:
+        summary["bag_error"] = bag_error
+        say(f"failed: {bag_error}")
     peak = max(summary.get("peak_forces", {}).values(), default=0.0)
     summary["peak_force"] = peak
     summary["success"] = bool(
         not summary["interrupted"] and not summary.get("sim_fault") and summary.get("plan", {}).get("error_code") == 0
         and summary.get("execution", {}).get("error_code") == 0
-        and summary.get("final_error", math.inf) < GOAL_TOLERANCE_M and peak <= FORCE_TOLERANCE * a.force_limit)
-    if not a.no_report and (run_dir / "run.mcap").exists():
+        and summary.get("final_error", math.inf) < GOAL_TOLERANCE_M and peak <= FORCE_TOLERANCE * a.force_limit
+        and not bag_error)
+    if not a.no_report and summary["bag_messages"]:
         from .report import make_report
 
         try:
-            rep = make_report(run_dir / "run.mcap", run_dir / "report", scene=a.scene)
+            rep = make_report(run_dir, run_dir / "report", scene=a.scene)
             summary["report"] = {"dir": str(run_dir / "report"), "files": rep["files"],
                                  "bag_peak_force": rep["peak_force"], "bag_final_error": rep.get("final_error")}
             say(f"report: {len(rep['files'])} files in {run_dir / 'report'}")

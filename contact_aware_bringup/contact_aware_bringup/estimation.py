@@ -38,21 +38,16 @@ from pathlib import Path
 
 import numpy as np
 
-from contact_aware_control.robot_model import RobotModel
+from contact_aware_common.robot_model import RobotModel
 from contact_aware_control.stiffness_estimation import StiffnessEstimator
-from franka_sim_bridge import ros_interface as ri
-from franka_sim_bridge.config import load_robot
+from contact_aware_common import ros_interface as ri
+from contact_aware_common.config import load_robot
 
 from .bag import messages
 from .report import RunData, match_estimates, within_factor
 
 ORACLE_WINDOWS = (20, 50, 100, 200, 500)  # ticks
 RIGID_FACTOR = 10.0
-
-
-def bag_path(p) -> Path:
-    p = Path(p)
-    return p / "run.mcap" if p.is_dir() else p
 
 
 def recorded_ticks(bag):
@@ -234,7 +229,7 @@ def online_figures(bag, min_force=0.5):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="+", help="run directories (with run.mcap) or bag files")
+    ap.add_argument("runs", nargs="+", help="run directories (bag directories) or their MCAP files")
     ap.add_argument("--robot", default="panda")
     ap.add_argument("--min-force", type=float, default=0.5)
     ap.add_argument("--oracle", action="store_true")
@@ -245,7 +240,7 @@ def main(argv=None):
     robot = load_robot(a.robot)
     results = []
     for run in a.runs:
-        bag = bag_path(run)
+        bag = Path(run)
         if not bag.exists():
             print(f"{run}: no bag", file=sys.stderr)
             continue

@@ -1,7 +1,7 @@
 """mcap_player: replays an MCAP bag with its original timing.
 
-Parameters: ``input`` (path), ``rate`` (time factor, 2.0 = twice as fast), ``start_offset``
-(seconds into the bag), ``loop``, ``topics`` (empty = all), ``clock`` (publish /clock with the
+Parameters: ``input`` (a bag directory, or its MCAP file), ``rate`` (time factor, 2.0 = twice
+as fast), ``start_offset`` (seconds into the bag), ``loop``, ``topics`` (empty = all), ``clock`` (publish /clock with the
 bag's time at ``clock_rate`` Hz, for nodes on use_sim_time), ``wait_for_subscribers`` (up to
 that many seconds until every topic has a subscriber) and ``delay`` (seconds more before
 playing, so that the subscribers also match the player), ``wait_for_all_acked`` (up to that many
@@ -10,14 +10,14 @@ of it, like ``ros2 bag play --wait-for-all-acked``; a player that exits at once 
 last unacknowledged messages with it; 0 = do not wait). Messages are published as the
 recorded CDR bytes, with each channel's recorded reliability.
 
-    python -m contact_aware_bringup.play --ros-args -p input:=run.mcap -p rate:=1.0
+    python -m contact_aware_bringup.play --ros-args -p input:=runs/<date-time> -p rate:=1.0
 """
 from __future__ import annotations
 
 import sys
 import time
 
-from franka_sim_bridge.ros_interface import ensure_local_discovery, stamp_from_seconds
+from contact_aware_common.ros_interface import ensure_local_discovery, stamp_from_seconds
 
 ensure_local_discovery()
 
@@ -26,15 +26,16 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
-from franka_sim_bridge import ros_interface as ri  # noqa: E402
+from contact_aware_common import ros_interface as ri  # noqa: E402
 
 from . import bag  # noqa: E402
 from .record import message_class  # noqa: E402
 
 
 def reliability_of(metadata: dict) -> ReliabilityPolicy:
-    text = metadata.get("offered_qos_profiles", "")
-    return ReliabilityPolicy.BEST_EFFORT if "reliability: 2" in text else ReliabilityPolicy.RELIABLE
+    profiles = bag.offered_qos(metadata)
+    best_effort = any(q.get("reliability") == "best_effort" for q in profiles)
+    return ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE
 
 
 class Player(Node):

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from contact_aware_msgs.msg import ControllerStatus
-from franka_sim_bridge import ros_interface as ri
+from contact_aware_common import ros_interface as ri
 
 from .bag import messages
 
@@ -319,7 +319,7 @@ def text_summary(d: RunData, scene=None) -> tuple[str, dict]:
 
 def make_report(bag, out_dir, scene: str | None = "stowing") -> dict:
     """Writes the report of ``bag`` into ``out_dir``; returns its numbers and ``files``."""
-    from franka_sim_bridge.config import load_scene
+    from contact_aware_common.config import load_scene
 
     d = RunData(bag)
     if not d.counts:
@@ -344,15 +344,15 @@ def make_report(bag, out_dir, scene: str | None = "stowing") -> dict:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("bag")
-    ap.add_argument("--out", default=None, help="output directory (default: report/ next to the bag)")
+    ap.add_argument("bag", help="a bag directory (a run directory) or its MCAP file")
+    ap.add_argument("--out", default=None, help="output directory (default: report/ in the bag directory)")
     ap.add_argument("--scene", default="stowing", help="scene of the run, for the goal ('' for none)")
     a = ap.parse_args(argv)
     bag = Path(a.bag)
-    if not bag.is_file():
+    if not bag.exists():
         ap.error(f"no such bag: {bag}")
     try:
-        rep = make_report(bag, a.out or bag.parent / "report", scene=a.scene or None)
+        rep = make_report(bag, a.out or (bag if bag.is_dir() else bag.parent) / "report", scene=a.scene or None)
     except ValueError as e:
         print(f"report: {e}", file=sys.stderr)
         return 2

@@ -49,8 +49,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from franka_sim_bridge import ros_interface as ri
-from franka_sim_bridge.config import load_robot, load_scene, resolve_config_file
+from contact_aware_common import ros_interface as ri
+from contact_aware_common.config import load_robot, load_scene, resolve_config_file
 
 from .demo import FORCE_TOLERANCE, GOAL_TOLERANCE_M
 
@@ -154,6 +154,15 @@ class Verdict:
     reasons: list = field(default_factory=list)
 
 
+def _has_bag(run_dir) -> bool:
+    from .bag import BagError, bag_file
+
+    try:
+        return bag_file(run_dir).is_file()
+    except BagError:
+        return False
+
+
 def judge(bag_path, goal_position, force_limit: float, robot) -> Verdict:
     """Safety and success of one run from the ground truth in its bag (see the module doc)."""
     from .bag import messages
@@ -231,14 +240,15 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
     summary = {}
     if (run_dir / "summary.json").exists():
         summary = json.loads((run_dir / "summary.json").read_text())
-    bag = run_dir / "run.mcap"
+    bag = run_dir  # the run directory is the bag directory
     robot = load_robot(scene.robot)
-    if bag.exists():
+    has_bag = _has_bag(bag)
+    if has_bag:
         verdict = judge(bag, scene.goal.position, v.force_limit, robot)
     else:
         verdict = Verdict(False, False, math.nan, "-", math.nan, 0, 0, 0, "", math.inf, ["no bag"])
     est = {}
-    if bag.exists():
+    if has_bag:
         from .estimation import online_figures
         est = online_figures(bag)
         est.pop("per_link", None)

@@ -11,12 +11,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from franka_sim_bridge.config import RobotConfig
+from contact_aware_common.config import RobotConfig
 
 from .control_laws import LAWS
 from .control_qp import ContactTerm, QPResult
 from .stiffness_estimation import stiff_end
-from .robot_model import RobotModel
+from contact_aware_common.robot_model import RobotModel
 from .trajectory import JointTrajectory
 
 

@@ -17,7 +17,7 @@ import math
 import sys
 import time
 
-from franka_sim_bridge.ros_interface import ensure_local_discovery
+from contact_aware_common.ros_interface import ensure_local_discovery
 
 ensure_local_discovery()
 
@@ -30,12 +30,12 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from contact_aware_msgs.action import ExecuteTrajectory  # noqa: E402
 from contact_aware_msgs.msg import ContactArray, ControllerStatus  # noqa: E402
-from franka_sim_bridge import ros_interface as ri  # noqa: E402
-from franka_sim_bridge.config import ConfigError, load_robot  # noqa: E402
+from contact_aware_common import ros_interface as ri  # noqa: E402
+from contact_aware_common.config import ConfigError, load_robot  # noqa: E402
 
 from .contact_input import ContactLimits, admit  # noqa: E402
 from .controller import ControllerCore  # noqa: E402
-from .ros_conversions import contacts_from_msg, joint_positions  # noqa: E402
+from .ros_conversions import contacts_from_msg  # noqa: E402
 from .trajectory import TrajectoryError, validate_trajectory  # noqa: E402
 
 R = ExecuteTrajectory.Result
@@ -150,7 +150,7 @@ class ControllerNode(Node):
 
     def _on_state(self, msg):
         t_in = time.perf_counter()
-        q = joint_positions(msg, self.robot.joint_names)
+        q = ri.joint_positions(msg, self.robot.joint_names)
         if q is None:
             self.bad_states += 1
             self.get_logger().warning("ignoring a joint state with wrong names or non-finite values",

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import sys
 
-from franka_sim_bridge.ros_interface import ensure_local_discovery
+from contact_aware_common.ros_interface import ensure_local_discovery
 
 ensure_local_discovery()
 
@@ -21,12 +21,12 @@ from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from contact_aware_msgs.msg import Contact, ContactArray  # noqa: E402
-from franka_sim_bridge import ros_interface as ri  # noqa: E402
-from franka_sim_bridge.config import ConfigError, load_robot  # noqa: E402
+from contact_aware_common import ros_interface as ri  # noqa: E402
+from contact_aware_common.config import ConfigError, load_robot  # noqa: E402
 
 from .contact_measurement import measure_forces  # noqa: E402
-from .robot_model import RobotModel  # noqa: E402
-from .ros_conversions import joint_positions  # noqa: E402
+from contact_aware_common.robot_model import RobotModel  # noqa: E402
+
 from .stiffness_estimation import StiffnessEstimator  # noqa: E402
 
 
@@ -70,7 +70,7 @@ class EstimatorNode(Node):
     def _on_state(self, msg):
         if self.contacts is None:
             return
-        q = joint_positions(msg, self.robot.joint_names)
+        q = ri.joint_positions(msg, self.robot.joint_names)
         if q is None:
             self.bad_messages += 1
             return

@@ -13,7 +13,7 @@ import numpy as np
 from contact_aware_control.controller import ContactInput, ControllerCore
 from contact_aware_control.stiffness_estimation import StiffnessEstimator
 from contact_aware_control.trajectory import JointTrajectory
-from franka_sim_bridge.config import load_robot, load_scene
+from contact_aware_common.config import load_robot, load_scene
 from franka_sim_bridge.simulator import FrankaSim
 
 SCENES = Path(__file__).resolve().parents[2] / "test" / "scenes"

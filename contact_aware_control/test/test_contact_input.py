@@ -6,8 +6,8 @@ import pytest
 
 from contact_aware_control.contact_input import ContactLimits, admit, merge_contacts
 from contact_aware_control.controller import ContactInput
-from contact_aware_control.robot_model import RobotModel
-from franka_sim_bridge.config import load_robot
+from contact_aware_common.robot_model import RobotModel
+from contact_aware_common.config import load_robot
 
 R = load_robot("panda")
 LINKS = RobotModel(R).body_frames  # what the controller node admits

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from contact_aware_control.control_qp import ContactAwareQP, ContactTerm
-from franka_sim_bridge.config import load_robot
+from contact_aware_common.config import load_robot
 
 ROBOT = load_robot("panda")
 STEP = ROBOT.dq_max * 1e-3  # per tick at 1 kHz

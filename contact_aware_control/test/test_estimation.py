@@ -6,8 +6,8 @@ import pytest
 
 from contact_aware_control.contact_measurement import measure_forces
 from contact_aware_control.stiffness_estimation import Compliance, StiffnessEstimator, stiff_end
-from contact_aware_control.robot_model import RobotModel
-from franka_sim_bridge.config import load_robot, load_scene
+from contact_aware_common.robot_model import RobotModel
+from contact_aware_common.config import load_robot, load_scene
 from franka_sim_bridge.simulator import FrankaSim
 
 from closed_loop import SCENES

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from contact_aware_control.trajectory import TrajectoryError, validate_trajectory
-from franka_sim_bridge.config import load_robot
+from contact_aware_common.config import load_robot
 
 R = load_robot("panda")
 HOME = list(R.home)

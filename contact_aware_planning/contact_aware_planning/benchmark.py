@@ -21,7 +21,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from franka_sim_bridge.config import load_robot, load_scene
+from contact_aware_common.config import load_robot, load_scene
 
 from .band_model import ABOVE, BELOW
 from .planner import PlanRequest, ReachPlanner

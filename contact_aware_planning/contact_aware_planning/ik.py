@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from contact_aware_control.robot_model import RobotModel
+from contact_aware_common.robot_model import RobotModel
 
 
 def pose_se3(position, quat_xyzw) -> pin.SE3:

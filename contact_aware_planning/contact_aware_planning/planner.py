@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from ompl import base as ob
 
-from contact_aware_control.robot_model import RobotModel
-from franka_sim_bridge.config import RobotConfig, SceneConfig
+from contact_aware_common.robot_model import RobotModel
+from contact_aware_common.config import RobotConfig, SceneConfig
 
 from .bitrrt import BiTRRTParams, ContactAwareBiTRRT, state_distance
 from .goal_optimization import optimize_goal

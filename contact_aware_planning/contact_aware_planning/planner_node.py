@@ -13,7 +13,7 @@ import sys
 import threading
 import time
 
-from franka_sim_bridge.ros_interface import ensure_local_discovery
+from contact_aware_common.ros_interface import ensure_local_discovery
 
 ensure_local_discovery()
 
@@ -32,9 +32,9 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from contact_aware_msgs.action import PlanReach  # noqa: E402
-from contact_aware_control.ros_conversions import joint_positions  # noqa: E402
-from franka_sim_bridge import ros_interface as ri  # noqa: E402
-from franka_sim_bridge.config import load_robot, load_scene  # noqa: E402
+
+from contact_aware_common import ros_interface as ri  # noqa: E402
+from contact_aware_common.config import load_robot, load_scene  # noqa: E402
 
 from .planner import PlanRequest, ReachPlanner  # noqa: E402
 
@@ -90,7 +90,7 @@ class PlannerNode(Node):
             while (left := deadline - time.monotonic()) > 0:
                 ok, msg = wait_for_message(JointState, self._state_reader, ri.JOINT_STATES,
                                            qos_profile=ri.STATE_SUB_QOS, time_to_wait=left)
-                q = joint_positions(msg, self.robot.joint_names) if ok else None
+                q = ri.joint_positions(msg, self.robot.joint_names) if ok else None
                 if q is not None:
                     return q
         return None

@@ -11,8 +11,8 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from franka_sim_bridge.config import RobotConfig, SceneConfig
-from franka_sim_bridge.scene_builder import build_scene
+from contact_aware_common.config import RobotConfig, SceneConfig
+from contact_aware_common.scene_builder import build_scene
 
 
 class PlanningScene:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from franka_sim_bridge.config import RobotConfig, SceneConfig
+from contact_aware_common.config import RobotConfig, SceneConfig
 
 from .band_model import ABOVE, BELOW, NO_CONTACT, BandModel, BandState
 from .planning_scene import PlanningScene

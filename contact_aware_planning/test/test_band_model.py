@@ -2,14 +2,14 @@
 import numpy as np
 import pytest
 
-from contact_aware_control.robot_model import RobotModel
+from contact_aware_common.robot_model import RobotModel
 from contact_aware_control.trajectory import JointTrajectory
 from contact_aware_planning.band_model import ABOVE, BELOW, BandModel
 from contact_aware_planning.bitrrt import band_distance, state_distance
 from contact_aware_planning.goal_optimization import band_length_gradient
 from contact_aware_planning.planner import PlanRequest, ReachPlanner
 from contact_aware_planning.validity import StateEvaluator
-from franka_sim_bridge.config import load_robot, load_scene
+from contact_aware_common.config import load_robot, load_scene
 from franka_sim_bridge.simulator import FrankaSim
 
 ROBOT = load_robot("panda")

@@ -9,7 +9,7 @@ from contact_aware_planning.ik import pose_se3
 from contact_aware_planning.planner import (ANY, CANCELED, INVALID_GOAL, NO_IK, NO_PATH, SUCCESS,
                                             PlanRequest, ReachPlanner)
 from contact_aware_planning.postprocess import densify
-from franka_sim_bridge.config import load_robot, load_scene
+from contact_aware_common.config import load_robot, load_scene
 
 ROBOT = load_robot("panda")
 SCENE = load_scene("stowing")

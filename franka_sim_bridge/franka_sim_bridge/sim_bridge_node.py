@@ -37,7 +37,7 @@ import time
 
 import numpy as np
 
-from .ros_interface import ensure_local_discovery
+from contact_aware_common.ros_interface import ensure_local_discovery
 
 ensure_local_discovery()
 
@@ -51,8 +51,8 @@ from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 
 from contact_aware_msgs.msg import BandArray, Contact, ContactArray  # noqa: E402
 
-from . import ros_interface as ri  # noqa: E402
-from .config import ConfigError, load_robot, load_scene  # noqa: E402
+from contact_aware_common import ros_interface as ri  # noqa: E402
+from contact_aware_common.config import ConfigError, load_robot, load_scene  # noqa: E402
 from .simulator import CommandError, FrankaSim  # noqa: E402
 
 

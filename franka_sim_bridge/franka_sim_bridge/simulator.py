@@ -33,8 +33,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from .config import RobotConfig, SceneConfig
-from .scene_builder import SceneModel, build_scene
+from contact_aware_common.config import RobotConfig, SceneConfig
+from contact_aware_common.scene_builder import SceneModel, build_scene
 
 
 MAX_SPEED = 50.0  # rad/s or m/s on any dof: far beyond a Franka and a band; a blown-up simulation
@@ -381,7 +381,7 @@ class FrankaSim:
 
 
 def make_sim(robot_name="panda", scene_name: str | None = "stowing", **kw) -> FrankaSim:
-    from .config import load_robot, load_scene
+    from contact_aware_common.config import load_robot, load_scene
 
     scene = load_scene(scene_name) if scene_name else None
     robot = load_robot(robot_name if scene is None else (robot_name or scene.robot))

@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from franka_sim_bridge.config import load_robot, load_scene
+from contact_aware_common.config import load_robot, load_scene
 from franka_sim_bridge.simulator import CommandError, FrankaSim, make_sim
 
 HERE = Path(__file__).parent

@@ -5,7 +5,7 @@
    state with the last command) over DDS;
 3. realtime mode: step period p50/p99/max and the share of steps on time.
 
-    python -m franka_sim_bridge.benchmark [--seconds 5]
+    python -m contact_aware_bringup.bench_simulator [--seconds 5]
 """
 from __future__ import annotations
 
@@ -14,13 +14,13 @@ import re
 import threading
 import time
 
-from .ros_interface import ensure_local_discovery
+from contact_aware_common.ros_interface import ensure_local_discovery
 
 ensure_local_discovery()
 
 
 def physics_rate(scene, steps=5000):
-    from .simulator import make_sim
+    from franka_sim_bridge.simulator import make_sim
 
     sim = make_sim(scene_name=scene)
     sim.step(100)
@@ -37,7 +37,7 @@ def lockstep_rtf(seconds):
 
     from contact_aware_bringup.processes import NodeProcess
 
-    from . import ros_interface as ri
+    from contact_aware_common import ros_interface as ri
 
     rclpy.init()
     node = rclpy.create_node("echo_controller")

@@ -6,7 +6,7 @@
    state -> command latency and the share of 1 kHz states answered within 1 ms, late steps,
    and the controller's own late ticks.
 
-    python -m contact_aware_control.benchmark [--ticks 5000] [--seconds 10]
+    python -m contact_aware_bringup.bench_controller [--ticks 5000] [--seconds 10]
 """
 from __future__ import annotations
 
@@ -16,16 +16,16 @@ import time
 
 import numpy as np
 
-from franka_sim_bridge.ros_interface import ensure_local_discovery
+from contact_aware_common.ros_interface import ensure_local_discovery
 
 ensure_local_discovery()
 
 
 def core_ticks(n_contacts, ticks):
-    from franka_sim_bridge.config import load_robot
+    from contact_aware_common.config import load_robot
 
-    from .controller import ContactInput, ControllerCore
-    from .trajectory import JointTrajectory
+    from contact_aware_control.controller import ContactInput, ControllerCore
+    from contact_aware_control.trajectory import JointTrajectory
 
     robot = load_robot("panda")
     ctl = ControllerCore(robot, law="qp", f_max=10.0)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import yaml
 
-from franka_sim_bridge.config import ConfigError, config_dir, load_robot, load_scene
+from contact_aware_common.config import ConfigError, config_dir, load_robot, load_scene
 
 
 def test_shipped_files_load():

@@ -1,10 +1,12 @@
 """Robot and scene configuration: one source of truth for simulator, controller and planner.
 
-ROS-free. Files live in the repository's ``config/`` directory; they are found, in order, from
+ROS-free. The files live in the repository's ``config/`` directory, which a colcon install puts
+in ``share/contact_aware_common/config``. :func:`config_dir` finds them, in order, from
 
-1. the environment variable ``CONTACT_AWARE_CONFIG`` (a directory),
-2. the source tree (an editable install: ``<repo>/config`` next to the packages),
-3. the package share directory of a colcon install (``share/franka_sim_bridge/config``).
+1. the environment variable ``CONTACT_AWARE_CONFIG`` (a directory);
+2. when this module is an installed copy (under ``site-packages``): the package's share
+   directory from the ament index;
+3. when it runs from the source tree (an editable or a symlink install): ``<repo>/config``.
 
 Every reader validates strictly: an unknown key, a missing field or a non-physical value raises
 :class:`ConfigError` with the dotted path of the offending field.
@@ -25,6 +27,7 @@ class ConfigError(ValueError):
 
 
 def config_dir() -> Path:
+    """The directory holding ``robots/`` and ``scenes/`` (see the module docstring for the order)."""
     env = os.environ.get("CONTACT_AWARE_CONFIG")
     if env:
         p = Path(env)
@@ -32,19 +35,20 @@ def config_dir() -> Path:
             raise ConfigError(f"CONTACT_AWARE_CONFIG={env} is not a directory")
         return p
     here = Path(__file__).resolve()
-    for parent in here.parents:
-        cand = parent / "config"
-        if (cand / "robots").is_dir() and (cand / "scenes").is_dir():
-            return cand
-    try:
-        from ament_index_python.packages import get_package_share_directory
+    if "site-packages" in here.parts or "dist-packages" in here.parts:
+        try:
+            from ament_index_python.packages import get_package_share_directory
 
-        cand = Path(get_package_share_directory("franka_sim_bridge")) / "config"
-        if cand.is_dir():
-            return cand
-    except Exception:  # noqa: BLE001 - not installed with colcon
-        pass
-    raise ConfigError("cannot find the config/ directory; set CONTACT_AWARE_CONFIG")
+            cand = Path(get_package_share_directory("contact_aware_common")) / "config"
+        except Exception as e:  # noqa: BLE001 - PackageNotFoundError, or no ament index at all
+            raise ConfigError("contact_aware_common is installed but its share directory is not in the "
+                              f"ament index ({e}); source the install's setup script or set "
+                              "CONTACT_AWARE_CONFIG") from e
+    else:
+        cand = here.parents[2] / "config"  # <repo>/contact_aware_common/contact_aware_common/config.py
+    if (cand / "robots").is_dir() and (cand / "scenes").is_dir():
+        return cand
+    raise ConfigError(f"no config directory at {cand}; set CONTACT_AWARE_CONFIG")
 
 
 def resolve_config_file(name_or_path: str, kind: str) -> Path:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from franka_sim_bridge.config import RobotConfig
+from .config import RobotConfig
 
 
 class RobotModel:

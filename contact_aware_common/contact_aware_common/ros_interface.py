@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
 JOINT_STATES = "/franka/joint_states"
@@ -58,10 +59,24 @@ def seconds_from_stamp(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def joint_positions(msg, joint_names) -> np.ndarray | None:
+    """Positions of ``joint_names`` from a JointState (any order); None if names or values are bad."""
+    names = list(msg.name)
+    if len(msg.position) != len(names):
+        return None
+    try:
+        idx = [names.index(n) for n in joint_names]
+    except ValueError:
+        return None
+    q = np.array([msg.position[i] for i in idx], dtype=float)
+    return q if np.all(np.isfinite(q)) else None
+
+
 def run_node(make_node, name, *, spin=None, on_exit=None, args=None) -> int:
     """The ``main`` of every node: init, build the node (a configuration error is printed and
     exits with 2, nothing started), spin until Ctrl-C or shutdown, clean up. ``spin(node)``
-    defaults to ``rclpy.spin``; ``on_exit(node)`` runs before the node is destroyed."""
+    defaults to ``rclpy.spin``; ``on_exit(node)`` runs before the node is destroyed, and what it
+    returns (an int) is the exit status."""
     import sys
 
     import rclpy
@@ -76,13 +91,14 @@ def run_node(make_node, name, *, spin=None, on_exit=None, args=None) -> int:
         print(f"{name}: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    rc = 0
     try:
         (spin or rclpy.spin)(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if on_exit is not None:
-            on_exit(node)
+            rc = on_exit(node) or 0
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return rc
