@@ -28,6 +28,7 @@ fraction of the control period (substeps, see ``simulator.stable_substeps``).
 from __future__ import annotations
 
 import re
+import sys
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
@@ -37,6 +38,16 @@ import numpy as np
 from .config import RobotConfig, SceneConfig
 
 CABINET_PREFIX = "cabinet/"
+
+
+def _mujoco_warning(message: str) -> None:
+    print(f"[mujoco] warning: {message}", file=sys.stderr, flush=True)
+
+
+# MuJoCo's default warning handler appends to MUJOCO_LOG.TXT in the working directory (the
+# user's); every process that builds a scene reports MuJoCo's warnings on stderr instead, which
+# the launchers keep in the node's log. (The simulator also turns an unstable step into a fault.)
+mujoco.set_mju_user_warning(_mujoco_warning)
 
 
 def _fmt(v) -> str:

@@ -51,3 +51,18 @@ def test_not_yaml(tmp_path):
     p.write_text(textwrap.dedent("scene: [unclosed\n"))
     with pytest.raises(ConfigError, match="not valid YAML"):
         load_scene(str(p))
+
+
+def test_mujoco_warnings_go_to_stderr_not_to_a_log_file_in_the_working_directory(tmp_path):
+    """MuJoCo's default handler appends to MUJOCO_LOG.TXT in the working directory."""
+    import subprocess
+    import sys
+
+    code = ("import mujoco, contact_aware_common.scene_builder\n"
+            "m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body><joint/><geom size=\".1\"/>"
+            "</body></worldbody></mujoco>')\n"
+            "d = mujoco.MjData(m); d.qpos[:] = float('nan'); mujoco.mj_step(m, d)\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "[mujoco] warning: Nan, Inf or huge value in QPOS" in r.stderr
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

@@ -3,6 +3,12 @@
 Knows nothing of topics: the node feeds it states and contacts and publishes what it returns.
 The command never leaves the joint limits, never moves more than the step bound per tick, and
 holds the last command when an input is missing, stale or not finite.
+
+It keeps the two clocks of tracking: the tick time ``t`` (the joint states' stamps) and the
+trajectory's time (:meth:`ControllerCore.trajectory_time`), which stands still while the core
+holds for its inputs, so that a trajectory resumes where it was held. It also keeps the recent
+joint states by stamp, so that contacts measured at an earlier state (the transport delay of
+the contact estimate) are brought forward from that state (:meth:`ControllerCore.contact_terms`).
 """
 from __future__ import annotations
 
@@ -34,6 +40,7 @@ class ContactInput:
 FEEDFORWARD_WINDOW = 0.05  # s, the reference velocity's forward difference
 RIGID_OBJECT_PREFIX = "cabinet/"  # the scene's rigid parts (scene_builder.CABINET_PREFIX)
 MIN_COMPLIANCE = 1e-5  # m/N: "rigid" is 100 kN/m, which keeps several rigid contacts well posed
+STATE_HISTORY = 50  # joint states kept by stamp (ticks) for the contact delay
 
 
 def compliance_of(stiffness: float) -> float:
@@ -103,9 +110,33 @@ class ControllerCore:
         self.q_hold: np.ndarray | None = None
         self.trajectory: JointTrajectory | None = None
         self.t_start = 0.0
+        self.paused_since: float | None = None  # tick time the current hold for inputs began
+        self._history: dict[int, np.ndarray] = {}  # ms stamp -> joint state
 
     def start(self, trajectory: JointTrajectory, t_now: float):
         self.trajectory, self.t_start = trajectory, t_now
+        self.paused_since = None
+
+    def trajectory_time(self, t: float) -> float:
+        """s, time along the trajectory at tick time ``t``: the time since :meth:`start` less
+        the time held for the inputs."""
+        return (self.paused_since if self.paused_since is not None else t) - self.t_start
+
+    def _pause_clock(self, t: float, held_for_inputs: bool):
+        if held_for_inputs and self.paused_since is None:
+            self.paused_since = t
+        elif not held_for_inputs and self.paused_since is not None:
+            self.t_start += t - self.paused_since
+            self.paused_since = None
+
+    def state_at(self, t: float) -> np.ndarray | None:
+        """The joint state of the tick stamped ``t`` (to the ms), if it is among the last ones."""
+        return self._history.get(int(round(t * 1000)))
+
+    def _remember(self, t: float, q: np.ndarray):
+        self._history[int(round(t * 1000))] = q
+        if len(self._history) > STATE_HISTORY:
+            self._history.pop(next(iter(self._history)))
 
     def stop_tracking(self):
         """Hold where the command is, less the feedforward's aim-ahead (holding the aimed-ahead
@@ -119,7 +150,7 @@ class ControllerCore:
 
     def reference(self, t: float) -> np.ndarray:
         if self.trajectory is not None:
-            return self.trajectory(t - self.t_start)
+            return self.trajectory(self.trajectory_time(t))
         return self.q_hold
 
     def aim(self, t: float, q_ref: np.ndarray) -> np.ndarray:
@@ -127,7 +158,7 @@ class ControllerCore:
         if self.trajectory is None or self.lag_time is None:
             self._lead = np.zeros(self.robot.n)
             return q_ref
-        h, s = FEEDFORWARD_WINDOW, t - self.t_start
+        h, s = FEEDFORWARD_WINDOW, self.trajectory_time(t)
         v = (self.trajectory(s + h) - q_ref) / h  # q_ref is the trajectory at s
         aim = np.clip(q_ref + self.lag_time * v, self.robot.q_min, self.robot.q_max)
         self._lead = aim - q_ref
@@ -150,7 +181,14 @@ class ControllerCore:
         return terms
 
     def tick(self, t: float, q, contacts: list[ContactInput] | None, hold_reason: str = "",
-             q_contacts=None) -> TickOutput:
+             contacts_time: float | None = None) -> TickOutput:
+        """One control tick at tick time ``t`` (s) and joint state ``q`` (rad).
+
+        ``contacts``: the contact estimates (None: none available, the core holds);
+        ``hold_reason``: why the caller's inputs are not good enough (the core holds and the
+        trajectory clock stands still); ``contacts_time``: the tick time at which the contacts
+        were measured, whose remembered state brings them forward. Returns the command (rad, inside the joint limits and the step bound
+        of the last command), the reference, the law's result and whether the core held."""
         q = np.asarray(q, float)
         if self.q_cmd is None:
             if not np.all(np.isfinite(q)):
@@ -159,9 +197,14 @@ class ControllerCore:
             self.q_hold = self.q_cmd.copy()
         if self.q_hold is None:
             self.q_hold = self.q_cmd.copy()
+        finite = bool(np.all(np.isfinite(q)))
+        self._pause_clock(t, bool(hold_reason) or contacts is None or not finite)
+        q_contacts = self.state_at(contacts_time) if contacts and contacts_time is not None else None
+        if finite:
+            self._remember(t, q)
         q_ref = self.reference(t)
         forces = [c.force for c in contacts] if contacts else []
-        if hold_reason or contacts is None or not np.all(np.isfinite(q)):
+        if hold_reason or contacts is None or not finite:
             reason = hold_reason or ("no contact information" if contacts is None else "joint state not finite")
             res = QPResult(self.q_cmd.copy(), self.q_cmd.copy(), np.zeros(0), 1, reason, 0.0)
             return TickOutput(self.q_cmd.copy(), q_ref, res, True, reason, forces)

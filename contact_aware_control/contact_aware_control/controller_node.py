@@ -5,11 +5,14 @@ command on /joint_impedance_controller/commands), as in ros2_control. Tracks tra
 on the ExecuteTrajectory action, interpolated in the time of the joint-state stamps (simulation
 time in lockstep). Publishes ControllerStatus every ``status_decimation`` ticks.
 
-Watchdog: a joint state whose stamp is older than ``state_timeout`` (node clock), or contacts
-older than ``contacts_timeout`` relative to the state, make the controller hold its last command
-and report HOLDING; the trajectory clock pauses meanwhile. A joint state with wrong names or a
-non-finite value is ignored (no command is sent for it). The command never leaves the joint
-limits or jumps more than the per-tick step bound.
+Watchdog: a joint state whose stamp is older than ``state_timeout`` (node clock), no contact
+estimate yet, contacts older than ``contacts_timeout`` relative to the state, or a contact
+estimate that ``contact_input.admit`` rejects make the controller hold its last command and
+report HOLDING with the reason; the trajectory clock pauses meanwhile (``ControllerCore``). A
+goal held so for ``hold_timeout`` s ends with FAULT and the reason ("held ... for lack of valid
+inputs: no contact information ..."). A joint state with wrong names or a non-finite value is
+ignored (no command is sent for it). The command never leaves the joint limits or jumps more
+than the per-tick step bound. When a goal ends is decided by ``goal_monitor.GoalMonitor``.
 """
 from __future__ import annotations
 
@@ -35,6 +38,7 @@ from contact_aware_common.config import ConfigError, load_robot  # noqa: E402
 
 from .contact_input import ContactLimits, admit  # noqa: E402
 from .controller import ControllerCore  # noqa: E402
+from .goal_monitor import GoalMonitor, MonitorConfig  # noqa: E402
 from .ros_conversions import contacts_from_msg  # noqa: E402
 from .trajectory import TrajectoryError, validate_trajectory  # noqa: E402
 
@@ -42,18 +46,12 @@ R = ExecuteTrajectory.Result
 
 
 class _Goal:
-    def __init__(self, handle, traj, f_max, tol, t0, q0):
+    """An accepted goal: its handle, its prepared trajectory and, once started, its monitor."""
+
+    def __init__(self, handle, traj, f_max, tol):
         self.handle, self.traj, self.f_max, self.tol = handle, traj, f_max, tol
-        self.t0 = t0
         self.done = Future()
-        self.max_force = 0.0
-        self.qp_failures = 0         # ticks the law failed and held
-        self.qp_fail_run = 0         # of them in a row now
-        self.worst_qp_run = 0
-        self.dist0 = max(float(np.linalg.norm(traj.goal - q0)), 1e-9)
-        self.best_err = math.inf
-        self.best_t = t0
-        self.wall0 = time.monotonic()
+        self.monitor: GoalMonitor | None = None
 
 
 class ControllerNode(Node):
@@ -76,6 +74,7 @@ class ControllerNode(Node):
         p("velocity_feedforward", True)  # aim ahead by the impedance lag Kq^-1 Dq dq_ref
         p("force_tolerance", 1.1)  # a measured force above this x f_max is a violation: no SUCCESS
         p("max_qp_failures", 5)    # consecutive QP failures that end the goal (QP_FAILED)
+        p("hold_timeout", 5.0)     # s held for the inputs in a row that end the goal (FAULT)
         p("stiffness_confidence", 2.0)  # z: the QP uses the stiff end K + z sd(K) of each estimate
         p("restricted_link_force", 2.0)  # N, bound on a non-cabinet contact of a link outside band_contact_links
         p("max_contact_force", 200.0)    # N, larger contact forces are clamped (contact_input.admit)
@@ -94,18 +93,17 @@ class ControllerNode(Node):
                                    velocity_feedforward=bool(gp("velocity_feedforward")),
                                    restricted_link_force=float(gp("restricted_link_force")),
                                    stiffness_confidence=float(gp("stiffness_confidence")), **kw)
-        self.force_tolerance = float(gp("force_tolerance"))
-        self.max_qp_failures = int(gp("max_qp_failures"))
-        if not (self.force_tolerance >= 1.0 and math.isfinite(self.force_tolerance)):
-            raise ConfigError(f"force_tolerance must be >= 1, got {self.force_tolerance}")
-        if self.max_qp_failures < 1:
-            raise ConfigError(f"max_qp_failures must be >= 1, got {self.max_qp_failures}")
-        self.tol = float(gp("goal_tolerance"))
+        try:
+            self.monitor_config = MonitorConfig(
+                goal_tolerance=float(gp("goal_tolerance")), force_tolerance=float(gp("force_tolerance")),
+                stuck_time=float(gp("stuck_time")), settle_timeout=float(gp("settle_timeout")),
+                max_qp_failures=int(gp("max_qp_failures")), hold_timeout=float(gp("hold_timeout")))
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        self.tol = self.monitor_config.goal_tolerance
         self.state_timeout = float(gp("state_timeout"))
         self.contacts_timeout = float(gp("contacts_timeout"))
         self.status_every = max(1, int(gp("status_decimation")))
-        self.stuck_time = float(gp("stuck_time"))
-        self.settle_timeout = float(gp("settle_timeout"))
 
         try:
             self.limits = ContactLimits(float(gp("max_contact_force")), float(gp("max_contact_distance")),
@@ -120,7 +118,8 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
         self.pub_status = self.create_publisher(ControllerStatus, ri.CONTROLLER_STATUS, ri.STATE_PUB_QOS)
         self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS)
-        self.create_subscription(ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS)
+        sub = self.create_subscription(ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS)
+        self.contacts_topic = sub.topic_name  # after remapping
         self.action = ActionServer(self, ExecuteTrajectory, ri.EXECUTE_TRAJECTORY,
                                    execute_callback=self._execute, goal_callback=lambda g: GoalResponse.ACCEPT,
                                    cancel_callback=lambda g: CancelResponse.ACCEPT)
@@ -138,9 +137,7 @@ class ControllerNode(Node):
         self.last_t = None
         self.mode = ControllerStatus.MODE_IDLE
         self.message = ""
-        self.paused_since = None
         self.contact_age_hist = {}
-        self.state_history: dict[int, np.ndarray] = {}  # ms stamp -> q, for contact delay
         self.get_logger().info(
             f"contact-aware controller ({law}) for {self.robot.name}, force limit {self.f_max} N")
 
@@ -164,7 +161,7 @@ class ControllerNode(Node):
         contacts = None
         cm = self.contacts_msg
         if cm is None:
-            hold = hold or "no contact information yet"
+            hold = hold or f"no contact information yet (nothing received on {self.contacts_topic})"
         elif t - ri.seconds_from_stamp(cm.header.stamp) > self.contacts_timeout:
             hold = hold or f"stale contacts ({t - ri.seconds_from_stamp(cm.header.stamp):.3f} s old)"
         else:
@@ -186,21 +183,8 @@ class ControllerNode(Node):
                     self.get_logger().warning(f"contact estimate adjusted: {note} ({self.clamped_contacts} "
                                               f"clamped, {self.merged_contacts} merged so far)",
                                               throttle_duration_sec=1.0)
-        # the trajectory clock pauses while holding
-        if hold and self.paused_since is None:
-            self.paused_since = t
-        elif not hold and self.paused_since is not None:
-            self.core.t_start += t - self.paused_since
-            if self.goal is not None:
-                self.goal.best_t += t - self.paused_since
-            self.paused_since = None
-        q_c = None
-        if contacts:
-            q_c = self.state_history.get(int(round(ri.seconds_from_stamp(cm.header.stamp) * 1000)))
-        self.state_history[int(round(t * 1000))] = q
-        if len(self.state_history) > 50:
-            self.state_history.pop(next(iter(self.state_history)))
-        out = self.core.tick(t, q, contacts, hold, q_contacts=q_c)
+        out = self.core.tick(t, q, contacts, hold,
+                             contacts_time=ri.seconds_from_stamp(cm.header.stamp) if contacts else None)
         self.pub_cmd.publish(Float64MultiArray(data=out.q_cmd.tolist()))
         dt = time.perf_counter() - t_in
         self.ticks += 1
@@ -212,7 +196,7 @@ class ControllerNode(Node):
         self.message = out.reason or self.input_note
         self.input_note = ""
         self._start_pending(t, q)
-        self._goal_step(t, q, out)
+        self._goal_step(t, q, out, hold)
         if self.ticks % self.status_every == 0:
             self._publish_status(msg.header.stamp, q, out, dt)
 
@@ -254,7 +238,7 @@ class ControllerNode(Node):
         tol = req.goal_tolerance if req.goal_tolerance > 0 else self.tol
         # prepared here; the tick swaps it in between two ticks and preempts the running goal
         # there (_start_pending), so the goal state is only changed by the tick
-        g = _Goal(handle, traj, f_max, tol, None, self.last_q)
+        g = _Goal(handle, traj, f_max, tol)
         self.pending.append(g)
         result = await g.done
         return result
@@ -268,64 +252,36 @@ class ControllerNode(Node):
             old.handle.abort()
             old.done.set_result(R(error_code=R.CANCELED, message="preempted by a new goal before it started"))
         if self.goal is not None:  # preempt
-            self._finish(R.CANCELED, "preempted by a new goal")
-        g.t0 = g.best_t = t
+            self._finish(R.CANCELED, "preempted by a new goal", t=t)
+        g.monitor = GoalMonitor(g.traj.goal, g.traj.duration, g.f_max, q, t, self.monitor_config,
+                                goal_tolerance=g.tol)
         self.core.f_max = g.f_max
         self.core.start(g.traj, t)
         self.goal = g
 
-    def _goal_step(self, t, q, out):
+    def _goal_step(self, t, q, out, hold):
         g = self.goal
         if g is None:
             return
-        g.max_force = max(g.max_force, max(out.contact_forces, default=0.0))
-        err = float(np.abs(q - g.traj.goal).max())
         if g.handle.is_cancel_requested:
-            self._finish(R.CANCELED, "canceled", err, t, cancel=True)
+            self._finish(R.CANCELED, "canceled", t=t, cancel=True)
             return
-        if out.held and self.mode != ControllerStatus.MODE_HOLDING:  # the law failed, not the inputs
-            g.qp_failures += 1
-            g.qp_fail_run += 1
-            g.worst_qp_run = max(g.worst_qp_run, g.qp_fail_run)
-        else:
-            g.qp_fail_run = 0
-        if g.qp_fail_run >= self.max_qp_failures:
-            self._finish(R.QP_FAILED, f"the control law failed on {g.qp_fail_run} consecutive ticks "
-                                      f"({out.reason}); holding", err, t)
-            return
-        elapsed = t - self.core.t_start
-        if err < g.best_err - 1e-4:
-            g.best_err, g.best_t = err, t
-        if elapsed >= g.traj.duration and err <= g.tol:
-            if g.max_force > self.force_tolerance * g.f_max:
-                self._finish(R.FORCE_LIMIT_EXCEEDED,
-                             f"reached the goal, but a measured contact force reached {g.max_force:.1f} N, above "
-                             f"{self.force_tolerance:g} x f_max = {self.force_tolerance * g.f_max:.1f} N", err, t)
-            else:
-                self._finish(R.SUCCESS, "reached the goal", err, t)
-            return
-        at_limit = max(out.contact_forces, default=0.0) >= 0.9 * self.core.f_max
-        if at_limit and t - g.best_t > self.stuck_time:
-            self._finish(R.STUCK, f"no progress for {self.stuck_time:.1f} s with a contact force at the limit", err, t)
-            return
-        if elapsed > g.traj.duration + self.settle_timeout:
-            self._finish(R.STUCK, f"goal not reached {self.settle_timeout:.1f} s after the trajectory end "
-                                  f"(error {err:.4f} rad)", err, t)
+        outcome = g.monitor.step(t, self.core.trajectory_time(t), q, out, hold)
+        if outcome is not None:
+            self._finish(getattr(R, outcome.code), outcome.message, t=t, outcome=outcome)
             return
         if self.ticks % 20 == 0:
-            fb = ExecuteTrajectory.Feedback(
-                progress=float(np.clip(1.0 - np.linalg.norm(q - g.traj.goal) / g.dist0, 0.0, 1.0)),
-                tracking_error=float(np.linalg.norm(out.q_ref - q)), max_contact_force=float(g.max_force))
-            g.handle.publish_feedback(fb)
+            g.handle.publish_feedback(ExecuteTrajectory.Feedback(
+                progress=g.monitor.progress, tracking_error=g.monitor.tracking_error,
+                max_contact_force=float(g.monitor.max_force)))
 
-    def _finish(self, code, message, err=math.nan, t=None, cancel=False):
+    def _finish(self, code, message, *, t, outcome=None, cancel=False):
         g = self.goal
         self.goal = None
         self.core.stop_tracking()
-        res = R(error_code=code, message=message, final_error=float(err), max_contact_force=float(g.max_force),
-                duration=float((t - g.t0) if (t is not None and g.t0 is not None) else 0.0),
-                limit_violated=bool(g.max_force > self.force_tolerance * g.f_max),
-                qp_failures=int(g.qp_failures))
+        o = outcome or g.monitor.end("CANCELED", message, float(np.abs(self.last_q - g.traj.goal).max()), t)
+        res = R(error_code=code, message=message, final_error=o.final_error, max_contact_force=o.max_contact_force,
+                duration=o.duration, limit_violated=o.limit_violated, qp_failures=o.qp_failures)
         if code == R.SUCCESS:
             g.handle.succeed()
         elif cancel:

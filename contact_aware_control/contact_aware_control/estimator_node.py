@@ -1,15 +1,14 @@
 """stiffness_estimator: /contacts/measured + joint states -> /contacts/estimated.
 
-For every joint state the latest measured contacts are paired with it, their reduced Jacobians
-are computed at q, the forces are taken from the message (``force_source: measured``, e.g. the
-simulator's ground truth) or measured from the external joint torques by NNLS
-(``force_source: joint_torque``, how a Franka without skin measures them), and the per-contact
-RLS updates the stiffness estimate. Published with ``stiffness`` (N/m, inf = rigid) and
-``stiffness_variance``.
+For every joint state the latest measured contacts are paired with it and go through
+``contact_estimation.ContactEstimator``: their reduced Jacobians at q, the forces from the
+message (``force_source: measured``, e.g. the simulator's ground truth) or from the external
+joint torques by NNLS (``force_source: joint_torque``, how a Franka without skin measures them),
+and the RLS stiffness estimate. Published with ``stiffness`` (N/m, inf = rigid) and
+``stiffness_variance``. The node only converts messages.
 """
 from __future__ import annotations
 
-import math
 import sys
 
 from contact_aware_common.ros_interface import ensure_local_discovery
@@ -24,9 +23,9 @@ from contact_aware_msgs.msg import Contact, ContactArray  # noqa: E402
 from contact_aware_common import ros_interface as ri  # noqa: E402
 from contact_aware_common.config import ConfigError, load_robot  # noqa: E402
 
-from .contact_measurement import measure_forces  # noqa: E402
 from contact_aware_common.robot_model import RobotModel  # noqa: E402
 
+from .contact_estimation import ContactEstimator, MeasuredContact  # noqa: E402
 from .stiffness_estimation import StiffnessEstimator  # noqa: E402
 
 
@@ -43,13 +42,13 @@ class EstimatorNode(Node):
         p("match_radius", 0.05)
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         self.robot = load_robot(gp("robot"))
-        self.model = RobotModel(self.robot)
         self.source = gp("force_source")
-        if self.source not in ("measured", "joint_torque"):
-            raise ConfigError(f"force_source must be 'measured' or 'joint_torque', got '{self.source}'")
-        self.est = StiffnessEstimator(interval=gp("interval"), lam=gp("forgetting"),
-                                      y_noise=gp("displacement_noise"), f_noise=gp("force_noise"),
-                                      match_radius=gp("match_radius"))
+        try:
+            self.core = ContactEstimator(RobotModel(self.robot), self.source, StiffnessEstimator(
+                interval=gp("interval"), lam=gp("forgetting"), y_noise=gp("displacement_noise"),
+                f_noise=gp("force_noise"), match_radius=gp("match_radius")))
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
         self.contacts = None
         self.tau_ext = None
         self.pub = self.create_publisher(ContactArray, ri.CONTACTS_ESTIMATED, ri.STATE_PUB_QOS)
@@ -75,31 +74,24 @@ class EstimatorNode(Node):
             self.bad_messages += 1
             return
         cm = self.contacts
-        self.model.update(q)
-        good = [c for c in cm.contacts if all(math.isfinite(v) for v in (
-            c.position.x, c.position.y, c.position.z, c.normal.x, c.normal.y, c.normal.z, c.force))]
+        measured = [MeasuredContact(c.link, c.object, np.array([c.position.x, c.position.y, c.position.z]),
+                                    np.array([c.normal.x, c.normal.y, c.normal.z]), float(c.force))
+                    for c in cm.contacts]
         try:
-            Ju = [self.model.reduced_jacobian(c.link, (c.position.x, c.position.y, c.position.z),
-                                              (c.normal.x, c.normal.y, c.normal.z)) for c in good]
+            estimates = self.core.update(q, measured, self.tau_ext)
         except ValueError as e:
             self.get_logger().warning(f"ignoring contacts: {e}", throttle_duration_sec=1.0)
             return
-        forces = [c.force for c in good]
-        source = None
-        if self.source == "joint_torque":
-            if self.tau_ext is None:
-                return
-            forces, _ = measure_forces(np.array(Ju).reshape(len(Ju), self.robot.n), self.tau_ext)
-            source = Contact.SOURCE_JOINT_TORQUE
-        ks = self.est.update(q, [(c.link, c.object, (c.position.x, c.position.y, c.position.z), f)
-                                 for c, f in zip(good, forces)], lambda i: Ju[i])
+        if estimates is None:
+            return  # joint_torque: no external torques yet
         out = ContactArray(header=cm.header)
-        for c, f, (k, var) in zip(good, forces, ks):
-            e = Contact(header=c.header, link=c.link, object=c.object,
-                        source=c.source if source is None else source,
-                        position=c.position, normal=c.normal, force=float(f),
-                        stiffness=float(k), stiffness_variance=float(var))
-            out.contacts.append(e)
+        for e in estimates:
+            c = cm.contacts[e.index]
+            out.contacts.append(Contact(
+                header=c.header, link=c.link, object=c.object,
+                source=Contact.SOURCE_JOINT_TORQUE if self.source == "joint_torque" else c.source,
+                position=c.position, normal=c.normal, force=e.force,
+                stiffness=e.stiffness, stiffness_variance=e.variance))
         self.pub.publish(out)
 
 

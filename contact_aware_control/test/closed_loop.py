@@ -1,17 +1,21 @@
-"""ROS-free closed loop for tests: MuJoCo simulator + stiffness estimator + controller core.
+"""ROS-free closed loop for tests: MuJoCo simulator + contact estimation + controller core +
+goal monitor, the same cores as the estimator and controller nodes (the nodes only add the
+messages).
 
 Ground-truth contacts reach the controller one tick late (as over DDS), with the estimator's
-stiffness, and are brought forward with the contact model (ControllerCore.contact_terms).
+stiffness, and are brought forward with the contact model from the state they were measured
+at (ControllerCore.tick's ``contacts_time``). The goal monitor's first outcome is kept in
+``Run.outcome``; the loop runs on for ``extra_ticks`` after the trajectory's end regardless.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 
+from contact_aware_control.contact_estimation import ContactEstimator, MeasuredContact
 from contact_aware_control.controller import ContactInput, ControllerCore
-from contact_aware_control.stiffness_estimation import StiffnessEstimator
+from contact_aware_control.goal_monitor import GoalMonitor, MonitorConfig, Outcome
 from contact_aware_control.trajectory import JointTrajectory
 from contact_aware_common.config import load_robot, load_scene
 from franka_sim_bridge.simulator import FrankaSim
@@ -27,6 +31,7 @@ class Run:
     estimates: list = field(default_factory=list)     # per tick: {(link, object): stiffness}
     statuses: list = field(default_factory=list)
     results: list = field(default_factory=list)      # per tick: (contacts seen, QP result)
+    outcome: Outcome | None = None                   # the goal monitor's verdict, when it ended
 
     def peak(self, prefix="") -> float:
         return max((f for d in self.forces for (l, o), f in d.items() if o.startswith(prefix)), default=0.0)
@@ -37,26 +42,30 @@ def make_sim(scene, q_init=None):
     return FrankaSim(load_robot(sc.robot), sc, q_init=q_init)
 
 
-def run(sim, times, points, *, law="qp", f_max=8.0, extra_ticks=1500, delay=1, **kw) -> Run:
+def run(sim, times, points, *, law="qp", f_max=8.0, extra_ticks=1500, delay=1,
+        monitor: MonitorConfig = MonitorConfig(), **kw) -> Run:
     ctl = ControllerCore(sim.robot, law=law, f_max=f_max, **kw)
-    est = StiffnessEstimator()
-    ctl.start(JointTrajectory(times, points), sim.time)
+    est = ContactEstimator(ctl.model)
+    traj = JointTrajectory(times, points)
+    ctl.start(traj, sim.time)
+    goal = GoalMonitor(traj.goal, traj.duration, f_max, sim.q, sim.time, monitor)
     out = Run()
     hist = []
     for _ in range(int(times[-1] * 1000) + extra_ticks):
-        q = sim.q
+        q, t = sim.q, sim.time
         gt = sim.contacts()
-        ctl.model.update(q)
-        ks = est.update(q, [(c.link, c.object, c.position, c.force) for c in gt],
-                        lambda i: ctl.model.reduced_jacobian(gt[i].link, gt[i].position, gt[i].normal))
-        hist.append(([ContactInput(c.link, c.position, c.normal, c.force, k[0], c.object, k[1])
-                      for c, k in zip(gt, ks)], q))
-        contacts, q_c = hist[max(0, len(hist) - 1 - delay)]
-        res = ctl.tick(sim.time, q, contacts, q_contacts=q_c)
+        ests = est.update(q, [MeasuredContact(c.link, c.object, c.position, c.normal, c.force) for c in gt])
+        seen = [(gt[e.index], e) for e in ests]
+        hist.append(([ContactInput(c.link, c.position, c.normal, e.force, e.stiffness, c.object, e.variance)
+                      for c, e in seen], t))
+        contacts, t_c = hist[max(0, len(hist) - 1 - delay)]
+        res = ctl.tick(t, q, contacts, contacts_time=t_c)
+        if out.outcome is None:
+            out.outcome = goal.step(t, ctl.trajectory_time(t), q, res)
         sim.set_command(res.q_cmd)
         sim.step()
         out.forces.append({(c.link, c.object): c.force for c in sim.contacts()})
-        out.estimates.append({(c.link, c.object): k[0] for c, k in zip(gt, ks)})
+        out.estimates.append({(c.link, c.object): e.stiffness for c, e in seen})
         out.q.append(sim.q)
         out.q_ref.append(res.q_ref)
         out.statuses.append(res.result.status)

@@ -31,6 +31,7 @@ def test_free_space_tracking_error_small_at_steady_state():
     r = run(sim, [0.0, 1.5], [a, b], extra_ticks=1500)
     assert r.peak() == 0.0
     assert np.abs(r.q[-1] - b).max() < 1e-3
+    assert r.outcome.code == "SUCCESS" and r.outcome.final_error < 0.01  # the node's goal monitor
 
 
 def test_velocity_feedforward_follows_the_path_without_overshoot():
@@ -68,6 +69,9 @@ def test_rigid_contact_bounded_settles_and_moves_on():
     # settles at the wall without oscillation while the reference stays behind it (6..8 s)
     hold = [max((f for (l, o), f in d.items() if o.startswith("cabinet/")), default=0.0) for d in r.forces[6500:8000]]
     assert min(hold) > 0.8 * f_max and np.std(hold) < 0.03 * f_max
+    # the goal monitor of the node ends such a goal: blocked at the force limit, no progress
+    assert r.outcome.code == "STUCK" and "no progress" in r.outcome.message, r.outcome
+    assert r.outcome.max_contact_force > 0.8 * f_max and not r.outcome.limit_violated
     # and moves on when the reference leaves the wall
     assert r.forces[-1] == {}
     assert np.abs(r.q[-1] - away).max() < 1e-3

@@ -1,0 +1,125 @@
+"""Goal monitor (ROS-free): when an ExecuteTrajectory goal ends, and with which outcome.
+
+The controller node feeds it every tick's state and :class:`~.controller.TickOutput`; it knows
+nothing of actions. Time is the trajectory's own clock (``ControllerCore.trajectory_time``),
+which stands still while the controller holds for its inputs, so a hold neither counts as lack
+of progress nor runs out the settle time. The outcomes, checked in this order every tick:
+
+* ``QP_FAILED``: the control law failed (and the controller held) on ``max_qp_failures``
+  consecutive ticks;
+* ``FAULT``: the controller held for its inputs (no contact information, stale or rejected
+  contacts, a stale joint state) for ``hold_timeout`` s in a row. With no publisher of the
+  contact estimates, the goal ends so, saying why, instead of waiting for a settle time;
+* ``SUCCESS``: the trajectory's time is over and every joint is within ``goal_tolerance`` (rad)
+  of the goal, with no measured contact force above ``force_tolerance`` x f_max during the goal;
+  ``FORCE_LIMIT_EXCEEDED`` instead when one was above (the run was not safe);
+* ``STUCK``: no progress (the largest joint error did not fall by 1e-4 rad) for ``stuck_time``
+  s while a contact force is at 0.9 f_max or more; or the goal not reached ``settle_timeout`` s
+  after the trajectory's end.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    goal_tolerance: float = 0.01     # rad, largest joint error at the goal
+    force_tolerance: float = 1.1     # a measured force above this x f_max is a violation
+    stuck_time: float = 1.0          # s without progress at the force limit
+    settle_timeout: float = 5.0      # s after the trajectory's end
+    max_qp_failures: int = 5         # consecutive ticks
+    hold_timeout: float = 5.0        # s held for the inputs in a row
+
+    def __post_init__(self):
+        for name in ("goal_tolerance", "stuck_time", "settle_timeout", "hold_timeout"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {v}")
+        if not (math.isfinite(self.force_tolerance) and self.force_tolerance >= 1.0):
+            raise ValueError(f"force_tolerance must be >= 1, got {self.force_tolerance}")
+        if self.max_qp_failures < 1:
+            raise ValueError(f"max_qp_failures must be >= 1, got {self.max_qp_failures}")
+
+
+@dataclass
+class Outcome:
+    code: str            # SUCCESS, FORCE_LIMIT_EXCEEDED, STUCK, QP_FAILED or FAULT
+    message: str
+    final_error: float   # rad, largest joint error
+    max_contact_force: float
+    limit_violated: bool
+    qp_failures: int
+    duration: float      # s of the tick clock from start to end
+
+
+class GoalMonitor:
+    """One goal: its trajectory's goal ``q_goal``, force limit ``f_max`` and tolerance."""
+
+    def __init__(self, q_goal, duration: float, f_max: float, q_start, t_start: float,
+                 config: MonitorConfig = MonitorConfig(), goal_tolerance: float | None = None):
+        self.q_goal = np.asarray(q_goal, float)
+        self.duration = float(duration)
+        self.f_max = float(f_max)
+        self.cfg = config
+        self.tol = float(goal_tolerance) if goal_tolerance else config.goal_tolerance
+        self.t_start = float(t_start)
+        self.dist0 = max(float(np.linalg.norm(self.q_goal - np.asarray(q_start, float))), 1e-9)
+        self.max_force = 0.0
+        self.qp_failures = 0      # ticks the law failed and held
+        self.qp_fail_run = 0      # of them in a row now
+        self.best_err = math.inf
+        self.best_s = 0.0         # trajectory time of the last progress
+        self.held_since: float | None = None  # tick time the current input hold began
+        self.progress = 0.0
+        self.tracking_error = 0.0
+
+    def end(self, code: str, message: str, err: float, t: float) -> Outcome:
+        return Outcome(code, message, float(err), float(self.max_force),
+                       bool(self.max_force > self.cfg.force_tolerance * self.f_max), int(self.qp_failures),
+                       float(t - self.t_start))
+
+    def step(self, t: float, s: float, q, out, hold_reason: str = "") -> Outcome | None:
+        """One tick at tick time ``t`` and trajectory time ``s``; ``out`` is the core's
+        TickOutput, ``hold_reason`` why the node made the core hold for its inputs ('' for
+        none). Returns the goal's outcome when it ends, else None."""
+        q = np.asarray(q, float)
+        force = max(out.contact_forces, default=0.0)
+        self.max_force = max(self.max_force, force)
+        err = float(np.abs(q - self.q_goal).max())
+        self.progress = float(np.clip(1.0 - np.linalg.norm(q - self.q_goal) / self.dist0, 0.0, 1.0))
+        self.tracking_error = float(np.linalg.norm(out.q_ref - q))
+        if out.held and not hold_reason:  # the law failed, not the inputs
+            self.qp_failures += 1
+            self.qp_fail_run += 1
+        else:
+            self.qp_fail_run = 0
+        if self.qp_fail_run >= self.cfg.max_qp_failures:
+            return self.end("QP_FAILED", f"the control law failed on {self.qp_fail_run} consecutive ticks "
+                                         f"({out.reason}); holding", err, t)
+        if hold_reason:
+            self.held_since = t if self.held_since is None else self.held_since
+            if t - self.held_since >= self.cfg.hold_timeout:
+                return self.end("FAULT", f"held for {t - self.held_since:.1f} s for lack of valid inputs: "
+                                         f"{hold_reason}", err, t)
+        else:
+            self.held_since = None
+        if err < self.best_err - 1e-4:
+            self.best_err, self.best_s = err, s
+        if s >= self.duration and err <= self.tol:
+            if self.max_force > self.cfg.force_tolerance * self.f_max:
+                return self.end("FORCE_LIMIT_EXCEEDED",
+                                f"reached the goal, but a measured contact force reached {self.max_force:.1f} N, "
+                                f"above {self.cfg.force_tolerance:g} x f_max = "
+                                f"{self.cfg.force_tolerance * self.f_max:.1f} N", err, t)
+            return self.end("SUCCESS", "reached the goal", err, t)
+        if force >= 0.9 * self.f_max and s - self.best_s > self.cfg.stuck_time:
+            return self.end("STUCK", f"no progress for {self.cfg.stuck_time:.1f} s with a contact force at "
+                                     "the limit", err, t)
+        if s > self.duration + self.cfg.settle_timeout:
+            return self.end("STUCK", f"goal not reached {self.cfg.settle_timeout:.1f} s after the trajectory end "
+                                     f"(error {err:.4f} rad)", err, t)
+        return None
