@@ -12,6 +12,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    package_data={package_name: ["params/*.yaml"]},  # the nodes' parameter schemas
     data_files=data_files,
     install_requires=["setuptools"],
     zip_safe=True,

@@ -1,7 +1,7 @@
 """Plain-Python launcher: simulator + stiffness estimator + contact-aware controller on a scene.
 
-    python -m contact_aware_bringup.control_stack [--scene stowing] [--mode lockstep]
-        [--law qp|plain|nullspace] [--force-limit 10] [--force-source measured|joint_torque]
+    python -m contact_aware_bringup.control_stack [--params-file stowing] [--scene S] [--mode lockstep]
+        [--law qp|plain|nullspace] [--force-limit N] [--force-source measured|joint_torque]
 
 Runs until Ctrl-C (every process is stopped). ``start_stack`` is the same for tests and other
 launchers; in lockstep all nodes use the simulator's /clock (``use_sim_time``).
@@ -20,31 +20,38 @@ ensure_local_discovery()
 from .processes import NodeProcess  # noqa: E402
 
 
-def start_stack(scene="stowing", *, mode="lockstep", law="qp", force_limit=10.0,
-                force_source="measured", log_dir=None, sim_params=None, controller_params=None,
-                estimator_params=None, estimator=True):
+def start_stack(scene=None, *, mode="lockstep", law=None, force_limit=None, force_source=None,
+                log_dir=None, sim_params=None, controller_params=None, estimator_params=None,
+                estimator=True, params_file=None):
+    """Starts the simulator, the estimator (unless ``estimator`` is False: the controller then
+    reads the ground truth) and the controller. Each node gets ``params_file`` (a ROS 2
+    parameters file) and, as overrides, only the arguments given here (None: the file's value,
+    or the node's default). ``mode`` is the simulator's timing; in lockstep every node runs on
+    its /clock."""
     log = Path(log_dir) if log_dir else None
     if log:
         log.mkdir(parents=True, exist_ok=True)
+    given = lambda **kw: {k: v for k, v in kw.items() if v is not None}  # noqa: E731
     sim_time = mode == "lockstep"
     procs = []
-    sp = {"scene": scene, "mode": mode, "lockstep_timeout": 0.5}
+    sp = given(scene=scene, mode=mode)
     sp.update(sim_params or {})
-    cp = {"law": law, "force_limit": float(force_limit), "use_sim_time": sim_time}
+    cp = given(law=law, force_limit=None if force_limit is None else float(force_limit), use_sim_time=sim_time)
     cp.update(controller_params or {})
     args_contacts = []
     if estimator:
-        ep = {"force_source": force_source, "use_sim_time": sim_time}
+        ep = given(force_source=force_source, use_sim_time=sim_time)
         ep.update(estimator_params or {})
         procs.append(NodeProcess("contact_aware_control.estimator_node", ep, name="estimator",
-                                 log_path=log / "estimator.log" if log else None,
+                                 log_path=log / "estimator.log" if log else None, params_file=params_file,
                                  args=["--ros-args", "-r", "/contacts/measured:=/sim/contacts"]))
     else:  # the controller reads the simulator's ground truth directly
         args_contacts = ["--ros-args", "-r", "/contacts/estimated:=/sim/contacts"]
     procs.append(NodeProcess("contact_aware_control.controller_node", cp, name="controller",
-                             log_path=log / "controller.log" if log else None, args=args_contacts))
+                             log_path=log / "controller.log" if log else None, args=args_contacts,
+                             params_file=params_file))
     procs.append(NodeProcess("franka_sim_bridge.sim_bridge_node", sp, name="sim",
-                             log_path=log / "sim.log" if log else None))
+                             log_path=log / "sim.log" if log else None, params_file=params_file))
     return procs
 
 
@@ -55,15 +62,22 @@ def stop_stack(procs):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--scene", default="stowing")
+    ap.add_argument("--params-file", default="stowing", help="config/params name or path ('' for none)")
+    ap.add_argument("--scene", default=None, help="override of the file's scene")
     ap.add_argument("--mode", default="lockstep", choices=["lockstep", "realtime"])
-    ap.add_argument("--law", default="qp", choices=["qp", "plain", "nullspace"])
-    ap.add_argument("--force-limit", type=float, default=10.0)
-    ap.add_argument("--force-source", default="measured", choices=["measured", "joint_torque"])
+    ap.add_argument("--law", default=None, choices=["qp", "plain", "nullspace"])
+    ap.add_argument("--force-limit", type=float, default=None)
+    ap.add_argument("--force-source", default=None, choices=["measured", "joint_torque"])
     ap.add_argument("--log-dir", default=None)
     a = ap.parse_args(argv)
+    from contact_aware_common.config import ConfigError, load_params_file
+
+    try:
+        params_file = load_params_file(a.params_file)[0] if a.params_file else None
+    except ConfigError as e:
+        ap.error(str(e))
     procs = start_stack(a.scene, mode=a.mode, law=a.law, force_limit=a.force_limit,
-                        force_source=a.force_source, log_dir=a.log_dir)
+                        force_source=a.force_source, log_dir=a.log_dir, params_file=params_file)
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

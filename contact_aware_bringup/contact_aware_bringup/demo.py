@@ -7,7 +7,12 @@ prints progress and a summary (plan time, mode, success, peak contact force agai
 end-effector error), and writes the report of the bag.
 
     python -m contact_aware_bringup.demo [--mode lockstep|realtime] [--plan-mode any|above|below|no_contact]
-        [--force-limit 15] [--seed 0] [--out runs] [--run-dir DIR] [--no-report]
+        [--params-file stowing] [--force-limit N] [--seed 0] [--out runs] [--run-dir DIR] [--no-report]
+
+The nodes' configuration is the parameters file (``config/params/stowing.yaml``, passed to
+every node with ``--params-file``); the options that set node parameters (``--scene``,
+``--force-limit``, ``--law``, ``--velocity-scale``, ``--collision-margin``,
+``--impact-distance``) are passed as overrides only when given.
 
 Everything of a run goes to one directory, which is a rosbag2 bag directory
 (``<name>_0.mcap`` and ``metadata.yaml``, see ``bag``), with ``summary.json``, ``report/`` (PNG
@@ -34,7 +39,8 @@ from contact_aware_common.ros_interface import ensure_local_discovery
 ensure_local_discovery()
 
 from contact_aware_common import ros_interface as ri  # noqa: E402
-from contact_aware_common.config import ConfigError, load_scene  # noqa: E402
+from contact_aware_common.config import ConfigError, load_params_file, load_scene  # noqa: E402
+from contact_aware_common.parameters import effective  # noqa: E402
 
 from .control_stack import start_stack, stop_stack  # noqa: E402
 from .processes import NodeProcess  # noqa: E402
@@ -168,20 +174,25 @@ def _check_bag(procs, run_dir) -> tuple[int, str]:
 
 
 def start_processes(a, scene, run_dir):
+    """Every node gets the parameters file and, as -p overrides, only what the options set."""
     sim_time = a.mode == "lockstep"
     procs = [NodeProcess("contact_aware_bringup.record",
                          {"output": str(run_dir), "use_sim_time": sim_time},
                          name="recorder", log_path=run_dir / "recorder.log")]
-    procs.append(NodeProcess("contact_aware_planning.planner_node",
-                             {"scene": a.scene, "use_sim_time": sim_time,
-                              "collision_margin": a.collision_margin, "velocity_scale": a.velocity_scale,
-                              "impact_distance": [a.impact_distance, a.impact_distance, 0.01 if a.impact_distance else 0.0],
-                              "impact_force": a.force_limit},
-                             name="planner", log_path=run_dir / "planner.log"))
+    pp = {"use_sim_time": sim_time}
+    for name, value in (("scene", a.scene_option), ("collision_margin", a.collision_margin),
+                        ("velocity_scale", a.velocity_scale),
+                        ("impact_distance", None if a.impact_distance is None else
+                         [a.impact_distance, a.impact_distance, 0.01 if a.impact_distance else 0.0]),
+                        ("impact_force", a.force_limit_option)):
+        if value is not None:
+            pp[name] = value
+    procs.append(NodeProcess("contact_aware_planning.planner_node", pp, name="planner",
+                             log_path=run_dir / "planner.log", params_file=a.params_path))
     frames = ({"frames_dir": str(run_dir / "report" / "frames"), "frame_period": a.frame_period}
               if a.frame_period > 0 else {})
-    procs += start_stack(a.scene, mode=a.mode, law=a.law, force_limit=a.force_limit, log_dir=run_dir,
-                         sim_params=frames)
+    procs += start_stack(a.scene_option, mode=a.mode, law=a.law_option, force_limit=a.force_limit_option,
+                         log_dir=run_dir, sim_params=frames, params_file=a.params_path)
     return procs
 
 
@@ -303,19 +314,21 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--mode", default="lockstep", choices=["lockstep", "realtime"],
                     help="simulator timing (lockstep: reproducible on any machine)")
-    ap.add_argument("--scene", default="stowing")
+    ap.add_argument("--params-file", default="stowing",
+                    help="the nodes' parameters (a config/params name or a path): the tuned demo by default")
+    ap.add_argument("--scene", default=None, help="scene (name or file); default: the parameters file's")
     ap.add_argument("--plan-mode", default="below", choices=sorted(PLAN_MODES),
                     help="which side of the bands the arm goes (any: the cheaper of the feasible modes)")
-    ap.add_argument("--force-limit", type=float, default=15.0, help="f_max, N")
+    ap.add_argument("--force-limit", type=float, default=None, help="f_max, N; default: the parameters file's")
     ap.add_argument("--seed", type=int, default=0, help="planner seed")
     ap.add_argument("--time-limit", type=float, default=30.0, help="planning time limit, s")
-    ap.add_argument("--collision-margin", type=float, default=0.03,
+    ap.add_argument("--collision-margin", type=float, default=None,
                     help="planner clearance to the nominal cabinet, m (covers its pose error)")
-    ap.add_argument("--impact-distance", type=float, default=0.06,
+    ap.add_argument("--impact-distance", type=float, default=None,
                     help="cabinet pose uncertainty in x and y, m: robot points that may touch the real cabinet "
                          "move at the impact-safe speed for f_max (0: off)")
-    ap.add_argument("--velocity-scale", type=float, default=0.2, help="fraction of the joint velocity limits")
-    ap.add_argument("--law", default="qp", choices=["qp", "plain", "nullspace"],
+    ap.add_argument("--velocity-scale", type=float, default=None, help="fraction of the joint velocity limits")
+    ap.add_argument("--law", default=None, choices=["qp", "plain", "nullspace"],
                     help="control law (plain: joint impedance tracking, the baseline)")
     ap.add_argument("--frame-period", type=float, default=1.0,
                     help="simulated s between rendered frames (0: no frames)")
@@ -325,15 +338,22 @@ def main(argv=None):
     a = ap.parse_args(argv)
     for name in ("force_limit", "time_limit", "velocity_scale"):
         v = getattr(a, name)
-        if not (v > 0 and math.isfinite(v)):
+        if v is not None and not (v > 0 and math.isfinite(v)):
             ap.error(f"--{name.replace('_', '-')} must be a positive number, got {v}")
     if not (a.frame_period >= 0 and math.isfinite(a.frame_period)):
         ap.error(f"--frame-period must be >= 0, got {a.frame_period}")
-    if not (0.0 <= a.collision_margin < 0.2):
+    if a.collision_margin is not None and not (0.0 <= a.collision_margin < 0.2):
         ap.error(f"--collision-margin must be in [0, 0.2) m, got {a.collision_margin}")
-    if a.velocity_scale > 1.0:
+    if a.velocity_scale is not None and a.velocity_scale > 1.0:
         ap.error(f"--velocity-scale must be at most 1 (the joint velocity limits), got {a.velocity_scale}")
     try:
+        a.params_path, params = load_params_file(a.params_file)
+        # what was given is passed on as an override; the demo itself needs the effective values
+        a.scene_option, a.force_limit_option, a.law_option = a.scene, a.force_limit, a.law
+        a.scene = a.scene or effective(params, "contact_aware_planner", "scene", "contact_aware_planning", "planner")
+        a.force_limit = a.force_limit or float(effective(params, "contact_aware_controller", "force_limit",
+                                                         "contact_aware_control", "controller"))
+        a.law = a.law or effective(params, "contact_aware_controller", "law", "contact_aware_control", "controller")
         load_scene(a.scene)  # a broken scene is an error before any process starts
     except ConfigError as e:
         print(f"demo: {e}", file=sys.stderr)

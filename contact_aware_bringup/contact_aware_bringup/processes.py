@@ -44,10 +44,13 @@ class NodeProcess:
     """One node in a child process; its stdout and stderr go to ``log_path`` and are kept."""
 
     def __init__(self, module: str, params: dict | None = None, *, name: str | None = None,
-                 log_path: str | Path | None = None, env: dict | None = None, args=()):
+                 log_path: str | Path | None = None, env: dict | None = None, args=(),
+                 params_file: str | Path | None = None):
         self.module = module
         self.name = name or module.rsplit(".", 1)[-1]
         cmd = [sys.executable, "-m", module, *args, "--ros-args"]
+        if params_file:  # first: the -p overrides after it take precedence
+            cmd += ["--params-file", str(params_file)]
         for k, v in (params or {}).items():
             cmd += ["-p", f"{k}:={_param_value(v)}"]
         self.cmd = cmd

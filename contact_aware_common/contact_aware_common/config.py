@@ -52,14 +52,35 @@ def config_dir() -> Path:
 
 
 def resolve_config_file(name_or_path: str, kind: str) -> Path:
-    """``kind`` is ``robots`` or ``scenes``; a bare name maps to ``config/<kind>/<name>.yaml``."""
+    """``kind`` is ``robots``, ``scenes`` or ``params``; a bare name maps to
+    ``config/<kind>/<name>.yaml``."""
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml") and p.exists():
         return p
     cand = config_dir() / kind / f"{name_or_path}.yaml"
     if not cand.exists():
-        raise ConfigError(f"no {kind[:-1]} file '{name_or_path}' (looked for {cand})")
+        what = {"robots": "robot", "scenes": "scene", "params": "parameters"}.get(kind, kind)
+        raise ConfigError(f"no {what} file '{name_or_path}' (looked for {cand})")
     return cand
+
+
+def load_params_file(name_or_path: str) -> tuple[Path, dict[str, dict]]:
+    """(path, {node name: {parameter: value}}) of a ROS 2 parameters file (``config/params``
+    name or path); its structure is checked here, its values by each node at start."""
+    path = resolve_config_file(name_or_path, "params")
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML: {e}") from None
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: a parameters file maps node names to 'ros__parameters'")
+    out = {}
+    for node, section in doc.items():
+        if not isinstance(section, dict) or set(section) != {"ros__parameters"} or not isinstance(
+                section["ros__parameters"], dict):
+            raise ConfigError(f"{path}: '{node}' must hold exactly one mapping, 'ros__parameters'")
+        out[node] = section["ros__parameters"]
+    return path, out
 
 
 # --------------------------------------------------------------------------- validation helpers

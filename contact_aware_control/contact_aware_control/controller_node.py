@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import sys
+from pathlib import Path
 import time
 
 from contact_aware_common.ros_interface import ensure_local_discovery
@@ -34,6 +35,8 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from contact_aware_msgs.action import ExecuteTrajectory  # noqa: E402
 from contact_aware_msgs.msg import ContactArray, ControllerStatus  # noqa: E402
 from contact_aware_common import ros_interface as ri  # noqa: E402
+from contact_aware_common import parameters  # noqa: E402
+
 from contact_aware_common.config import ConfigError, load_robot  # noqa: E402
 
 from .contact_input import ContactLimits, admit  # noqa: E402
@@ -44,6 +47,8 @@ from .trajectory import TrajectoryError, validate_trajectory  # noqa: E402
 
 R = ExecuteTrajectory.Result
 
+
+SCHEMA = Path(__file__).resolve().parent / "params" / "controller.yaml"
 
 class _Goal:
     """An accepted goal: its handle, its prepared trajectory and, once started, its monitor."""
@@ -57,34 +62,10 @@ class _Goal:
 class ControllerNode(Node):
     def __init__(self):
         super().__init__("contact_aware_controller")
-        p = self.declare_parameter
-        p("robot", "panda")
-        p("law", "qp")
-        p("force_limit", 10.0)
-        p("force_margin", 0.05)
-        p("velocity_scale", 1.0)
-        p("eps", 1e-4)
-        p("goal_tolerance", 0.01)
-        p("state_timeout", 0.1)
-        p("contacts_timeout", 0.05)
-        p("status_decimation", 10)
-        p("stuck_time", 1.0)
-        p("settle_timeout", 5.0)
-        p("nullspace_force", 5.0)
-        p("velocity_feedforward", True)  # aim ahead by the impedance lag Kq^-1 Dq dq_ref
-        p("force_tolerance", 1.1)  # a measured force above this x f_max is a violation: no SUCCESS
-        p("max_qp_failures", 5)    # consecutive QP failures that end the goal (QP_FAILED)
-        p("hold_timeout", 5.0)     # s held for the inputs in a row that end the goal (FAULT)
-        p("stiffness_confidence", 2.0)  # z: the QP uses the stiff end K + z sd(K) of each estimate
-        p("restricted_link_force", 2.0)  # N, bound on a non-cabinet contact of a link outside band_contact_links
-        p("max_contact_force", 200.0)    # N, larger contact forces are clamped (contact_input.admit)
-        p("max_contact_distance", 2.0)   # m from the base, farther contacts are rejected
-        p("max_contacts", 16)            # more contacts are merged per link and object
-        gp = lambda n: self.get_parameter(n).value  # noqa: E731
+        v = parameters.declare_from(self, SCHEMA)  # params/controller.yaml: types, ranges, read-only
+        gp = lambda n: getattr(v, n)  # noqa: E731
         self.robot = load_robot(gp("robot"))
         self.f_max = float(gp("force_limit"))
-        if not (self.f_max > 0 and math.isfinite(self.f_max)):
-            raise ConfigError(f"force_limit must be > 0, got {self.f_max}")
         law = gp("law")
         kw = {"f_desired": float(gp("nullspace_force"))} if law == "nullspace" else {}
         self.core = ControllerCore(self.robot, law=law, f_max=self.f_max,

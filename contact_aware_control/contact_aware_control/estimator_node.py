@@ -10,6 +10,7 @@ and the RLS stiffness estimate. Published with ``stiffness`` (N/m, inf = rigid) 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from contact_aware_common.ros_interface import ensure_local_discovery
 
@@ -21,6 +22,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from contact_aware_msgs.msg import Contact, ContactArray  # noqa: E402
 from contact_aware_common import ros_interface as ri  # noqa: E402
+from contact_aware_common import parameters  # noqa: E402
+
 from contact_aware_common.config import ConfigError, load_robot  # noqa: E402
 
 from contact_aware_common.robot_model import RobotModel  # noqa: E402
@@ -29,18 +32,13 @@ from .contact_estimation import ContactEstimator, MeasuredContact  # noqa: E402
 from .stiffness_estimation import StiffnessEstimator  # noqa: E402
 
 
+SCHEMA = Path(__file__).resolve().parent / "params" / "estimator.yaml"
+
 class EstimatorNode(Node):
     def __init__(self):
         super().__init__("stiffness_estimator")
-        p = self.declare_parameter
-        p("robot", "panda")
-        p("force_source", "measured")
-        p("interval", 10)
-        p("forgetting", 0.98)
-        p("displacement_noise", 1e-4)
-        p("force_noise", 0.05)
-        p("match_radius", 0.05)
-        gp = lambda n: self.get_parameter(n).value  # noqa: E731
+        v = parameters.declare_from(self, SCHEMA)  # params/estimator.yaml: types, ranges, read-only
+        gp = lambda n: getattr(v, n)  # noqa: E731
         self.robot = load_robot(gp("robot"))
         self.source = gp("force_source")
         try:

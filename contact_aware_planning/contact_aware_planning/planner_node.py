@@ -10,6 +10,7 @@ repeats the last successful plan's trajectory for recorders and viewers.
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 import threading
 import time
 
@@ -34,6 +35,8 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 from contact_aware_msgs.action import PlanReach  # noqa: E402
 
 from contact_aware_common import ros_interface as ri  # noqa: E402
+from contact_aware_common import parameters  # noqa: E402
+
 from contact_aware_common.config import load_robot, load_scene  # noqa: E402
 
 from .planner import PlanRequest, ReachPlanner  # noqa: E402
@@ -41,21 +44,13 @@ from .planner import PlanRequest, ReachPlanner  # noqa: E402
 R = PlanReach.Result
 
 
+SCHEMA = Path(__file__).resolve().parent / "params" / "planner.yaml"
+
 class PlannerNode(Node):
     def __init__(self):
         super().__init__("contact_aware_planner")
-        p = self.declare_parameter
-        p("scene", "stowing")
-        p("robot", "")
-        p("default_time_limit", 10.0)
-        p("velocity_scale", 0.5)
-        p("collision_margin", 0.005)
-        p("state_wait", 5.0)
-        p("impact_distance", [0.06, 0.06, 0.01])  # m, cabinet x, y, z: its pose uncertainty (slow down there)
-        p("impact_force", 10.0)       # N, the peak force allowed at an impact there (f_max)
-        p("impact_impedance", 1100.0)  # N s/m, peak impact force per unit speed (postprocess.impact_speed)
-        p("transition_reaction_time", 0.003)  # s, slows band link-set changes (postprocess.transition_speed); 0 off
-        gp = lambda n: self.get_parameter(n).value  # noqa: E731
+        v = parameters.declare_from(self, SCHEMA)  # params/planner.yaml: types, ranges, read-only
+        gp = lambda n: getattr(v, n)  # noqa: E731
         self.scene = load_scene(gp("scene"))
         self.robot = load_robot(gp("robot") or self.scene.robot)
         self.planner = ReachPlanner(self.robot, self.scene, velocity_scale=float(gp("velocity_scale")),

@@ -32,6 +32,7 @@ lockstep timeouts, rejected commands, physics instabilities.
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 import threading
 import time
 
@@ -52,53 +53,35 @@ from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 from contact_aware_msgs.msg import BandArray, Contact, ContactArray  # noqa: E402
 
 from contact_aware_common import ros_interface as ri  # noqa: E402
+from contact_aware_common import parameters  # noqa: E402
+
 from contact_aware_common.config import ConfigError, load_robot, load_scene  # noqa: E402
 from .simulator import CommandError, FrankaSim  # noqa: E402
 
 
+SCHEMA = Path(__file__).resolve().parent / "params" / "sim_bridge.yaml"
+
 class SimBridgeNode(Node):
     def __init__(self, **kwargs):
         super().__init__("franka_sim_bridge", **kwargs)
-        p = self.declare_parameter
-        p("scene", "stowing")
-        p("robot", "")
-        p("mode", "realtime")
-        p("rate", 1000.0)
-        p("substeps", 0)            # physics steps per control period, 0 = from the stiffest band
-        p("lockstep_timeout", 0.1)
-        p("lockstep_wait_first_command", True)
-        p("home", [0.0])
-        p("apply_pose_error", True)
-        p("torque_bias", [0.0])
-        p("torque_noise_std", 0.0)
-        p("seed", 0)
-        p("viewer_rate", 30.0)
-        p("aux_rate", 100.0)        # pose and wrench
-        p("contacts_rate", 1000.0)  # /sim/contacts and external torques
-        p("duration", 0.0)          # simulated seconds, 0 = until shutdown
-        p("render_png", "")         # write a rendered frame of the scene at start
-        p("frames_dir", "")         # write rendered frames of the run here ...
-        p("frame_period", 1.0)      # ... every this many simulated seconds
-        gp = lambda n: self.get_parameter(n).value  # noqa: E731
+        v = parameters.declare_from(self, SCHEMA)  # params/sim_bridge.yaml: types, ranges, read-only
+        gp = lambda n: getattr(v, n)  # noqa: E731
 
         scene_name = gp("scene")
         scene = load_scene(scene_name) if scene_name else None
         robot = load_robot(gp("robot") or (scene.robot if scene else "panda"))
         self.mode = gp("mode")
-        if self.mode not in ("realtime", "lockstep"):
-            raise ConfigError(f"parameter 'mode' must be realtime or lockstep, got '{self.mode}'")
         rate = float(gp("rate"))
-        if not (100.0 <= rate <= 10000.0):
-            raise ConfigError(f"parameter 'rate' must be in [100, 10000] Hz, got {rate}")
         self.dt = 1.0 / rate
-        home = list(gp("home"))
-        bias = list(gp("torque_bias"))
+        home, bias = list(gp("home")), list(gp("torque_bias"))
+        for name, values in (("home", home), ("torque_bias", bias)):
+            if values and len(values) != robot.n:
+                raise ConfigError(f"parameter '{name}' must be empty or have {robot.n} values (one per joint "
+                                  f"of {robot.name}), got {len(values)}")
         self.sim = FrankaSim(
             robot, scene, apply_pose_error=bool(gp("apply_pose_error")), timestep=self.dt,
-            substeps=int(gp("substeps")),
-            torque_bias=bias if len(bias) == robot.n else None,
-            torque_noise_std=float(gp("torque_noise_std")), seed=int(gp("seed")),
-            q_init=home if len(home) == robot.n else None)
+            substeps=int(gp("substeps")), torque_bias=bias or None,
+            torque_noise_std=float(gp("torque_noise_std")), seed=int(gp("seed")), q_init=home or None)
         self.robot = robot
         self.lockstep_timeout = float(gp("lockstep_timeout"))
         self.wait_first = bool(gp("lockstep_wait_first_command"))
