@@ -27,6 +27,7 @@ setup(
             "report = contact_aware_bringup.report:main",
             "control_stack = contact_aware_bringup.control_stack:main",
             "trials = contact_aware_bringup.trials:main",
+            "bag = contact_aware_bringup.bag:main",
         ],
     },
 )
