@@ -106,10 +106,13 @@ def test_demo_bag_and_report_exist_and_match_the_summary(demo_run):
     assert f"peak contact force {peak:.2f} N" in text
 
 
-def test_ctrl_c_on_the_demo_leaves_no_process(tmp_path):
+@pytest.mark.parametrize("how", ["sigint", "sigterm", "closed_pipe"])
+def test_stopping_the_demo_leaves_no_process_and_a_readable_bag(tmp_path, how):
+    """Ctrl-C, SIGTERM, or the reader of its output going away (make demo | head)."""
     tag = uuid.uuid4().hex
     p = _demo(tmp_path / "run", "--no-report", tag=tag)
     lines = []
+    rest = ""
     try:
         end = time.monotonic() + 300
         for line in p.stdout:  # wait until every node is up and the planner works
@@ -118,8 +121,12 @@ def test_ctrl_c_on_the_demo_leaves_no_process(tmp_path):
                 break
         assert any("planning to" in l for l in lines), "".join(lines)
         assert len(_processes_with(tag)) >= 6  # demo, recorder, planner, estimator, controller, sim
-        os.kill(p.pid, signal.SIGINT)
-        rest, _ = p.communicate(timeout=120)
+        if how == "closed_pipe":
+            p.stdout.close()
+            p.wait(timeout=300)
+        else:
+            os.kill(p.pid, signal.SIGINT if how == "sigint" else signal.SIGTERM)
+            rest, _ = p.communicate(timeout=120)
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
@@ -127,10 +134,12 @@ def test_ctrl_c_on_the_demo_leaves_no_process(tmp_path):
     time.sleep(0.5)
     assert _processes_with(tag) == [], "processes left behind"
     assert p.returncode == 130, rest[-2000:]
-    assert "interrupted" in rest
+    if how != "closed_pipe":
+        assert "interrupted" in rest
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["interrupted"] and not s["success"]
     assert (tmp_path / "run" / "metadata.yaml").is_file()  # the recorder stopped cleanly
+    bag.summary(tmp_path / "run")  # readable (it may be empty: the stop can come before the first message)
 
 
 def test_report_of_a_file_that_is_no_bag_is_a_clear_error(tmp_path):

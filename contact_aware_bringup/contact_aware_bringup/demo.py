@@ -16,8 +16,9 @@ every node with ``--params-file``); the options that set node parameters (``--sc
 
 Everything of a run goes to one directory, which is a rosbag2 bag directory
 (``<name>_0.mcap`` and ``metadata.yaml``, see ``bag``), with ``summary.json``, ``report/`` (PNG
-figures, ``report.txt``, rendered frames) and one log per node. Ctrl-C cancels the running goal
-and stops every process. Exit status 0 when the arm reached the goal within 1 cm with no contact
+figures, ``report.txt``, rendered frames) and one log per node. Ctrl-C, SIGTERM or a closed
+output pipe (``make demo | head``) cancel the running goal and stop every process; the bag is
+closed (exit status 130). Exit status 0 when the arm reached the goal within 1 cm with no contact
 force above 1.1 f_max.
 """
 from __future__ import annotations
@@ -25,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -205,7 +207,13 @@ def run(a, stop: threading.Event) -> int:
     summary = {"scene": scene.name, "sim_mode": a.mode, "law": a.law, "force_limit": a.force_limit,
                "goal_position": [float(v) for v in scene.goal.position], "run_dir": str(run_dir),
                "bag": str(run_dir), "interrupted": False}
-    say = lambda *m: print("[demo]", *m, flush=True)  # noqa: E731
+
+    def say(*m):
+        try:
+            print("[demo]", *m, flush=True)
+        except BrokenPipeError:  # the reader went away (make demo | head): stop as on Ctrl-C
+            sys.stdout = open(os.devnull, "w")
+            stop.set()
     say(f"run directory {run_dir}; starting simulator ({a.mode}, scene {scene.name}), estimator, "
         f"controller (f_max {a.force_limit} N), planner and recorder")
     procs = []
