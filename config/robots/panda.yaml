@@ -21,6 +21,6 @@ robot:
   # Simulator-only: reflected rotor inertia of the drives (kg m^2).
   armature: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]
   home: [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398]
-  # Links allowed to touch an elastic band (DESIGN.md, band model validity): the arm and the
+  # Links allowed to touch an elastic band (docs/method.md, M6: band model validity): the arm and the
   # hand housing, not the fingers.
   band_contact_links: [panda_link3, panda_link4, panda_link5, panda_link6, panda_link7, panda_hand]

@@ -215,6 +215,15 @@ class ContactAwareQP:
         P.l[:self.n], P.u[:self.n] = lo, hi
 
     def solve(self, q, q_cmd, q_ref, contacts: list[ContactTerm], f_max: float) -> QPResult:
+        """One tick of the contact-aware QP (docs/method.md, M3-M4).
+
+        ``q``: measured joint positions (rad); ``q_cmd``: the last command (rad); ``q_ref``: the
+        reference to track at the next tick, q_ref' (rad); ``contacts``: one ContactTerm per
+        contact (reduced Jacobian Ju_i = n_i^T J(q, p_i), measured force f_i in N, compliance
+        c_i = 1/Kc_i in m/N, optional own bound); ``f_max``: the force bound (N) of contacts
+        without their own. Returns the next command q_cmd' (rad), the predicted q' (rad) and f'
+        (N), status 0 (solved) or 1 (held: the last command, with the reason in ``message``),
+        and the wall time of assembly and solve (s). Any non-finite input holds."""
         t0 = time.perf_counter()
         q, q_cmd, q_ref = (np.asarray(v, float) for v in (q, q_cmd, q_ref))
         if not (np.all(np.isfinite(q_cmd)) and np.all(np.isfinite(q)) and np.all(np.isfinite(q_ref))):

@@ -202,6 +202,19 @@ class ReachPlanner:
 
     # ------------------------------------------------------------------ planning
     def plan(self, q_start, req: PlanRequest, feedback=None, cancelled=lambda: False) -> PlanResult:
+        """A contact-aware reach from ``q_start`` (rad) to ``req``: an end-effector ``position``
+        (m, base frame) with ``orientation`` (quaternion x, y, z, w), or a ``joint_goal`` (rad);
+        ``mode`` ANY, NO_CONTACT, ABOVE or BELOW (docs/method.md, M6); ``time_limit`` (s, wall
+        time for all modes together); ``optimize_goal`` (M7); ``seed``.
+
+        Steps: validation, IK goal candidates, null-space goal optimisation (M7), contact-aware
+        BiTRRT per mode (M8), shortcutting, and timing within ``velocity_scale`` of the joint
+        velocity limits, the impact-safe speed near the uncertain cabinet and the transition
+        slow-down (``postprocess``). ``feedback(stage, iterations, tree_size, best_cost,
+        elapsed)`` is called during planning; ``cancelled()`` is polled. Returns a PlanResult:
+        code (SUCCESS, INVALID_GOAL, NO_IK, NO_PATH, TIMEOUT, CANCELED), message, mode, the
+        timed path (times in s, positions in rad), the largest band stretch L / L_max, the
+        path cost and the planning time (s)."""
         t0 = time.perf_counter()
         q_start = np.asarray(q_start, float)
         msg = self.validate(q_start, req)

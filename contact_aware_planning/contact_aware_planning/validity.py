@@ -38,6 +38,15 @@ class Evaluation:
 
 
 class StateEvaluator:
+    """Validity and cost of a robot state with its band states (docs/method.md, M6, M8).
+
+    ``evaluate(q, sides)``: q in rad, ``sides`` the interaction mode of each band (0 none, 1
+    above, 2 below). Valid when q is inside the joint limits, the robot clears the nominal
+    cabinet by the planning scene's ``collision_margin`` (m), every band's length L (m, the
+    shortest path from anchor to anchor over the robot's surface on its side) is at most L_max,
+    and only ``band_contact_links`` deform a band by more than ``graze`` (m). The cost is the
+    band deformation used by the BiTRRT's transition test."""
+
     def __init__(self, robot: RobotConfig, scene: SceneConfig, planning_scene: PlanningScene | None = None):
         self.robot, self.scene = robot, scene
         self.ps = planning_scene or PlanningScene(robot, scene)
