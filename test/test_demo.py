@@ -78,7 +78,8 @@ def test_demo_bag_and_report_exist_and_match_the_summary(demo_run):
         assert counts.get(topic, {}).get("count", 0) > 0, (topic, counts)
     # an independent reader (rosbags) opens the directory and decodes every message
     decoded, meta = rosbags_read(run_dir)
-    assert {t: n for t, (_, n) in meta.items()} == {t: v["count"] for t, v in counts.items()}
+    # (a topic subscribed without a message, such as /sim/fault, is a connection with 0 messages)
+    assert {t: n for t, (_, n) in meta.items() if n} == {t: v["count"] for t, v in counts.items()}
     assert {t: len(v) for t, v in decoded.items()} == {t: v["count"] for t, v in counts.items()}
     assert decoded["/contact_aware_controller/execute_trajectory/_action/feedback"][-1].feedback.progress > 0.9
     assert s["bag_messages"] == sum(v["count"] for v in counts.values())
