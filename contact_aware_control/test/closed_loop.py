@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-
 from contact_aware_control.contact_estimation import ContactEstimator, MeasuredContact
 from contact_aware_control.controller import ContactInput, ControllerCore
 from contact_aware_control.goal_monitor import GoalMonitor, MonitorConfig, Outcome
