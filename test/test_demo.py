@@ -85,8 +85,8 @@ def test_demo_bag_and_report_exist_and_match_the_summary(demo_run):
     assert s["bag_messages"] == sum(v["count"] for v in counts.values())
     # the summary's figures, recomputed from the bag independently of the report
     peak, last_pose, planned = 0.0, None, None
-    for m in bag.messages(path, topics={"/sim/contacts", "/franka_robot_state_broadcaster/current_pose",
-                                        "/contact_aware_planner/planned_trajectory"}):
+    for m in bag.messages(run_dir, topics={"/sim/contacts", "/franka_robot_state_broadcaster/current_pose",
+                                           "/contact_aware_planner/planned_trajectory"}):
         if m.topic == "/sim/contacts":
             peak = max([peak] + [c.force for c in m.message.contacts])
         elif m.topic == "/contact_aware_planner/planned_trajectory":
