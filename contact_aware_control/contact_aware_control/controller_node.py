@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import math
 import sys
-from pathlib import Path
 import time
+from pathlib import Path
 
 from contact_aware_common.ros_interface import ensure_local_discovery
 
@@ -36,7 +36,6 @@ from contact_aware_msgs.action import ExecuteTrajectory  # noqa: E402
 from contact_aware_msgs.msg import ContactArray, ControllerStatus  # noqa: E402
 from contact_aware_common import ros_interface as ri  # noqa: E402
 from contact_aware_common import parameters  # noqa: E402
-
 from contact_aware_common.config import ConfigError, load_robot  # noqa: E402
 
 from .contact_input import ContactLimits, admit  # noqa: E402
@@ -47,8 +46,8 @@ from .trajectory import TrajectoryError, validate_trajectory  # noqa: E402
 
 R = ExecuteTrajectory.Result
 
-
 SCHEMA = Path(__file__).resolve().parent / "params" / "controller.yaml"
+
 
 class _Goal:
     """An accepted goal: its handle, its prepared trajectory and, once started, its monitor."""

@@ -23,7 +23,6 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from contact_aware_msgs.msg import Contact, ContactArray  # noqa: E402
 from contact_aware_common import ros_interface as ri  # noqa: E402
 from contact_aware_common import parameters  # noqa: E402
-
 from contact_aware_common.config import ConfigError, load_robot  # noqa: E402
 
 from contact_aware_common.robot_model import RobotModel  # noqa: E402
@@ -31,8 +30,8 @@ from contact_aware_common.robot_model import RobotModel  # noqa: E402
 from .contact_estimation import ContactEstimator, MeasuredContact  # noqa: E402
 from .stiffness_estimation import StiffnessEstimator  # noqa: E402
 
-
 SCHEMA = Path(__file__).resolve().parent / "params" / "estimator.yaml"
+
 
 class EstimatorNode(Node):
     def __init__(self):

@@ -10,9 +10,9 @@ repeats the last successful plan's trajectory for recorders and viewers.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 import threading
 import time
+from pathlib import Path
 
 from contact_aware_common.ros_interface import ensure_local_discovery
 
@@ -36,15 +36,14 @@ from contact_aware_msgs.action import PlanReach  # noqa: E402
 
 from contact_aware_common import ros_interface as ri  # noqa: E402
 from contact_aware_common import parameters  # noqa: E402
-
 from contact_aware_common.config import load_robot, load_scene  # noqa: E402
 
 from .planner import PlanRequest, ReachPlanner  # noqa: E402
 
 R = PlanReach.Result
 
-
 SCHEMA = Path(__file__).resolve().parent / "params" / "planner.yaml"
+
 
 class PlannerNode(Node):
     def __init__(self):

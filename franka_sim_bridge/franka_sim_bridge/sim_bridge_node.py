@@ -32,9 +32,9 @@ lockstep timeouts, rejected commands, physics instabilities.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -54,12 +54,11 @@ from contact_aware_msgs.msg import BandArray, Contact, ContactArray  # noqa: E40
 
 from contact_aware_common import ros_interface as ri  # noqa: E402
 from contact_aware_common import parameters  # noqa: E402
-
 from contact_aware_common.config import ConfigError, load_robot, load_scene  # noqa: E402
 from .simulator import CommandError, FrankaSim  # noqa: E402
 
-
 SCHEMA = Path(__file__).resolve().parent / "params" / "sim_bridge.yaml"
+
 
 class SimBridgeNode(Node):
     def __init__(self, **kwargs):
