@@ -77,6 +77,16 @@ def bag_file(path) -> Path:
     return found[0]
 
 
+def holds_bag(path) -> bool:
+    """Whether ``path`` is an MCAP file or a directory that holds a bag (its metadata, or a
+    storage file named ``<name>_<n>.mcap``)."""
+    p = Path(path)
+    if p.is_file():
+        return True
+    return p.is_dir() and ((p / METADATA).exists() or any(_STORAGE_FILE.match(f.name) or f.suffix == ".mcap"
+                                                          for f in p.iterdir()))
+
+
 def metadata(file_name: str, topics: list[dict], start_ns: int, end_ns: int) -> dict:
     """rosbag2 metadata (version 9) of a one-file MCAP bag. ``topics``: dicts with ``name``,
     ``type`` (``pkg/msg/Type``), ``count``, ``qos`` (a list of profiles as in

@@ -74,8 +74,7 @@ class Recorder(Node):
         if self.bag_dir.suffix == ".mcap":
             raise ValueError(f"output '{self.bag_dir}' must be a bag directory (as ros2 bag record -o), "
                              "not an .mcap file")
-        if self.bag_dir.exists() and (not self.bag_dir.is_dir() or (self.bag_dir / bag.METADATA).exists()
-                                      or any(bag._STORAGE_FILE.match(f.name) for f in self.bag_dir.iterdir())):
+        if self.bag_dir.exists() and (not self.bag_dir.is_dir() or bag.holds_bag(self.bag_dir)):
             raise ValueError(f"output '{self.bag_dir}' exists and is not an empty directory without a bag")
         self.bag_dir.mkdir(parents=True, exist_ok=True)
         out = self.bag_dir / bag.storage_file_name(self.bag_dir)

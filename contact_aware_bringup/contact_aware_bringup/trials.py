@@ -52,6 +52,7 @@ import yaml
 from contact_aware_common import ros_interface as ri
 from contact_aware_common.config import load_robot, load_scene, resolve_config_file
 
+from .bag import holds_bag
 from .demo import FORCE_TOLERANCE, GOAL_TOLERANCE_M
 
 SIM_FAULT_TOPIC = ri.SIM_FAULT
@@ -154,15 +155,6 @@ class Verdict:
     reasons: list = field(default_factory=list)
 
 
-def _has_bag(run_dir) -> bool:
-    from .bag import BagError, bag_file
-
-    try:
-        return bag_file(run_dir).is_file()
-    except BagError:
-        return False
-
-
 def judge(bag_path, goal_position, force_limit: float, robot) -> Verdict:
     """Safety and success of one run from the ground truth in its bag (see the module doc)."""
     from .bag import messages
@@ -242,7 +234,7 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
         summary = json.loads((run_dir / "summary.json").read_text())
     bag = run_dir  # the run directory is the bag directory
     robot = load_robot(scene.robot)
-    has_bag = _has_bag(bag)
+    has_bag = holds_bag(bag)
     if has_bag:
         verdict = judge(bag, scene.goal.position, v.force_limit, robot)
     else:
