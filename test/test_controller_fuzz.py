@@ -185,3 +185,25 @@ def _check_stream(cmds, sim, ctl):
     assert int(m.group(1)) == 0, f"{m.group(1)} states waited more than {LOCKSTEP_TIMEOUT} s for a command"
     ctl.stop()
     assert "contact estimate rejected" in ctl.output or "contact estimate adjusted" in ctl.output
+
+
+def test_a_goal_of_100000_points_does_not_stall_the_tick(probe, launch):
+    """The goal is converted in the goal receiver's process: in lockstep with a 0.1 s timeout, no
+    state waits more than 100 ms for its command while a 100 000-point goal arrives."""
+    sim = launch("franka_sim_bridge.sim_bridge_node",
+                 {"scene": "stowing", "mode": "lockstep", "lockstep_timeout": 0.1}, name="sim")
+    ctl = launch("contact_aware_control.controller_node", {"use_sim_time": True}, name="controller",
+                 args=["--ros-args", "-r", "/contacts/estimated:=/sim/contacts"])
+    status = probe.record(ControllerStatus, ri.CONTROLLER_STATUS, RELIABLE)
+    wait_ready(probe, [sim, ctl])
+    assert probe.wait_for(lambda: len(status) > 5, 30)
+    n = 100000
+    q_now = np.array(status[-1].q)
+    far = q_now + np.array([0.2, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0])
+    times = np.arange(n) * 1e-4  # 10 s
+    pts = q_now + np.outer(np.arange(n) / (n - 1), far - q_now)
+    res = _send(probe, trajectory_msg(R.joint_names, times, pts), 300.0)
+    assert res is not None and res.error_code == RES.SUCCESS, res and res.message
+    sim.stop()
+    m = re.search(r"lockstep timeouts (\d+)", sim.output)
+    assert m and int(m.group(1)) == 0, sim.output[-1500:]

@@ -26,9 +26,7 @@ from contact_aware_common.ros_interface import ensure_local_discovery
 ensure_local_discovery()
 
 import numpy as np  # noqa: E402
-from rclpy.action import ActionServer, CancelResponse, GoalResponse  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.task import Future  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
@@ -41,6 +39,7 @@ from contact_aware_common.config import ConfigError, load_robot  # noqa: E402
 from .contact_input import ContactLimits, admit  # noqa: E402
 from .controller import ControllerCore  # noqa: E402
 from .goal_monitor import GoalMonitor, MonitorConfig  # noqa: E402
+from .goal_receiver import GoalLink  # noqa: E402
 from .ros_conversions import contacts_from_msg  # noqa: E402
 from .trajectory import TrajectoryError, validate_trajectory  # noqa: E402
 
@@ -50,12 +49,13 @@ SCHEMA = Path(__file__).resolve().parent / "params" / "controller.yaml"
 
 
 class _Goal:
-    """An accepted goal: its handle, its prepared trajectory and, once started, its monitor."""
+    """An accepted goal: its id (in the goal receiver), its validated trajectory and, once
+    started, its monitor."""
 
-    def __init__(self, handle, traj, f_max, tol):
-        self.handle, self.traj, self.f_max, self.tol = handle, traj, f_max, tol
-        self.done = Future()
+    def __init__(self, goal_id, traj, f_max, tol):
+        self.goal_id, self.traj, self.f_max, self.tol = goal_id, traj, f_max, tol
         self.monitor: GoalMonitor | None = None
+        self.cancel_requested = False
 
 
 class ControllerNode(Node):
@@ -100,9 +100,13 @@ class ControllerNode(Node):
         self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS)
         sub = self.create_subscription(ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS)
         self.contacts_topic = sub.topic_name  # after remapping
-        self.action = ActionServer(self, ExecuteTrajectory, ri.EXECUTE_TRAJECTORY,
-                                   execute_callback=self._execute, goal_callback=lambda g: GoalResponse.ACCEPT,
-                                   cancel_callback=lambda g: CancelResponse.ACCEPT)
+        # the action server runs in a child process (goal_receiver): converting a large goal
+        # message holds the GIL for seconds, which would stall the tick
+        try:
+            action_name = self.resolve_topic_name(ri.EXECUTE_TRAJECTORY)
+        except Exception:  # noqa: BLE001 - older rclpy: no remapping of the action's name
+            action_name = ri.EXECUTE_TRAJECTORY
+        self.goals = GoalLink(action_name)
         self.rejected_contacts = 0   # ticks held because a contact estimate was rejected
         self.clamped_contacts = 0    # contact values clamped
         self.merged_contacts = 0     # contacts merged into others
@@ -175,6 +179,7 @@ class ControllerNode(Node):
                      ControllerStatus.MODE_TRACKING if self.goal is not None else ControllerStatus.MODE_IDLE)
         self.message = out.reason or self.input_note
         self.input_note = ""
+        self._receive_goals()
         self._start_pending(t, q)
         self._goal_step(t, q, out, hold)
         if self.ticks % self.status_every == 0:
@@ -197,31 +202,32 @@ class ControllerNode(Node):
         self.pub_status.publish(s)
 
     # ----------------------------------------------------------------- action
-    async def _execute(self, handle):
-        req = handle.request
-        if self.last_q is None:
-            handle.abort()
-            return R(error_code=R.FAULT, message="no joint state received yet")
-        try:
-            jt = req.trajectory
-            times = np.fromiter((p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in jt.points),
-                                float, len(jt.points))
-            traj = validate_trajectory(jt.joint_names, times, [p.positions for p in jt.points],
-                                       self.robot, q_now=self.last_q)
-        except TrajectoryError as e:
-            handle.abort()
-            return R(error_code=R.INVALID_GOAL, message=str(e))
-        f_max = req.force_limit if req.force_limit > 0 else self.f_max
-        if not math.isfinite(f_max):
-            handle.abort()
-            return R(error_code=R.INVALID_GOAL, message="force_limit is not finite")
-        tol = req.goal_tolerance if req.goal_tolerance > 0 else self.tol
-        # prepared here; the tick swaps it in between two ticks and preempts the running goal
-        # there (_start_pending), so the goal state is only changed by the tick
-        g = _Goal(handle, traj, f_max, tol)
-        self.pending.append(g)
-        result = await g.done
-        return result
+    def _receive_goals(self):
+        """Goals and cancel requests from the goal receiver; a goal is validated here, on the
+        flat arrays (vectorised), and queued for the next start."""
+        for event in self.goals.poll():
+            if event[0] == "cancel":
+                gid = event[1]
+                if self.goal is not None and self.goal.goal_id == gid:
+                    self.goal.cancel_requested = True
+                for g in [g for g in self.pending if g.goal_id == gid]:
+                    self.pending.remove(g)
+                    self.goals.result(gid, error_code=R.CANCELED, message="canceled before it started")
+                continue
+            _, gid, names, times, positions, force_limit, goal_tolerance = event
+            if self.last_q is None:
+                self.goals.result(gid, error_code=R.FAULT, message="no joint state received yet")
+                continue
+            try:
+                traj = validate_trajectory(names, times, positions, self.robot, q_now=self.last_q)
+            except TrajectoryError as e:
+                self.goals.result(gid, error_code=R.INVALID_GOAL, message=str(e))
+                continue
+            f_max = force_limit if force_limit > 0 else self.f_max
+            if not math.isfinite(f_max):
+                self.goals.result(gid, error_code=R.INVALID_GOAL, message="force_limit is not finite")
+                continue
+            self.pending.append(_Goal(gid, traj, f_max, goal_tolerance if goal_tolerance > 0 else self.tol))
 
     def _start_pending(self, t, q):
         if not self.pending:
@@ -229,8 +235,7 @@ class ControllerNode(Node):
         g = self.pending.pop(-1)
         while self.pending:  # superseded before they started
             old = self.pending.pop(0)
-            old.handle.abort()
-            old.done.set_result(R(error_code=R.CANCELED, message="preempted by a new goal before it started"))
+            self.goals.result(old.goal_id, error_code=R.CANCELED, message="preempted by a new goal before it started")
         if self.goal is not None:  # preempt
             self._finish(R.CANCELED, "preempted by a new goal", t=t)
         g.monitor = GoalMonitor(g.traj.goal, g.traj.duration, g.f_max, q, t, self.monitor_config,
@@ -243,35 +248,29 @@ class ControllerNode(Node):
         g = self.goal
         if g is None:
             return
-        if g.handle.is_cancel_requested:
-            self._finish(R.CANCELED, "canceled", t=t, cancel=True)
+        if g.cancel_requested:
+            self._finish(R.CANCELED, "canceled", t=t)
             return
         outcome = g.monitor.step(t, self.core.trajectory_time(t), q, out, hold)
         if outcome is not None:
             self._finish(getattr(R, outcome.code), outcome.message, t=t, outcome=outcome)
             return
         if self.ticks % 20 == 0:
-            g.handle.publish_feedback(ExecuteTrajectory.Feedback(
-                progress=g.monitor.progress, tracking_error=g.monitor.tracking_error,
-                max_contact_force=float(g.monitor.max_force)))
+            self.goals.feedback(g.goal_id, progress=g.monitor.progress, tracking_error=g.monitor.tracking_error,
+                                max_contact_force=float(g.monitor.max_force))
 
-    def _finish(self, code, message, *, t, outcome=None, cancel=False):
+    def _finish(self, code, message, *, t, outcome=None):
         g = self.goal
         self.goal = None
         self.core.stop_tracking()
         o = outcome or g.monitor.end("CANCELED", message, float(np.abs(self.last_q - g.traj.goal).max()), t)
-        res = R(error_code=code, message=message, final_error=o.final_error, max_contact_force=o.max_contact_force,
-                duration=o.duration, limit_violated=o.limit_violated, qp_failures=o.qp_failures)
-        if code == R.SUCCESS:
-            g.handle.succeed()
-        elif cancel:
-            g.handle.canceled()
-        else:
-            g.handle.abort()
-        g.done.set_result(res)
+        self.goals.result(g.goal_id, error_code=int(code), message=message, final_error=o.final_error,
+                          max_contact_force=o.max_contact_force, duration=o.duration,
+                          limit_violated=o.limit_violated, qp_failures=o.qp_failures)
 
 
 def _report(node):
+    node.goals.close()
     ages = ", ".join(f"{k} ms: {v}" for k, v in sorted(node.contact_age_hist.items()))
     print(f"[contact_aware_controller] {node.ticks} ticks, {node.late_ticks} late (> 1 ms), "
           f"{node.bad_states} bad states, {node.rejected_contacts} ticks with rejected contacts, "
