@@ -24,6 +24,7 @@ from ompl import util as ou
 from contact_aware_common.config import load_robot, load_scene
 
 from .band_model import ABOVE, BELOW
+from .ompl_objects import BandDeformationObjective, band_aware_space_information
 from .planner import PlanRequest, ReachPlanner
 from .postprocess import densify
 
@@ -75,6 +76,32 @@ def rrtconnect(planner, q_start, q_goal, time_limit, bands_as_obstacles):
         s[i], g[i] = float(q_start[i]), float(q_goal[i])
     pdef.setStartAndGoalStates(s, g)
     rrt = og.RRTConnect(si)
+    rrt.setProblemDefinition(pdef)
+    rrt.setup()
+    t0 = time.perf_counter()
+    status = rrt.solve(time_limit)
+    dt = time.perf_counter() - t0
+    if str(status) != "Exact solution":
+        return None, dt
+    path = pdef.getSolutionPath()
+    return [np.array([path.getState(i)[j] for j in range(n)]) for i in range(path.getStateCount())], dt
+
+
+def rrtconnect_band_aware(planner, q_start, q_goal, mode, time_limit):
+    """OMPL's RRTConnect swapped in for the contact-aware BiTRRT: the same space information,
+    band-aware validity checker and motion validator (``ompl_objects``) for the mode's sides."""
+    sides = planner.ev.sides_for(q_goal, mode)
+    si, checker, motion = band_aware_space_information(planner.space, planner.ev, sides, no_contact=False,
+                                                       resolution=planner.params.resolution)
+    n = planner.robot.n
+    pdef = ob.ProblemDefinition(si)
+    pdef.setOptimizationObjective(BandDeformationObjective(si, checker))
+    s, g = si.allocState(), si.allocState()
+    for i in range(n):
+        s[i], g[i] = float(q_start[i]), float(q_goal[i])
+    pdef.setStartAndGoalStates(s, g)
+    rrt = og.RRTConnect(si)
+    rrt.setRange(planner.params.step)
     rrt.setProblemDefinition(pdef)
     rrt.setup()
     t0 = time.perf_counter()
@@ -148,6 +175,18 @@ def main():
                     verdicts[v] = verdicts.get(v, 0) + 1
             print(f"OMPL RRTConnect, {label}, goal of mode {mode}: path found {found}/{n}, "
                   f"time median {np.median(times):.2f} s; band check of the paths: {verdicts or '-'}", flush=True)
+    for mode, q_goal in goals.items():
+        found, verdicts, times = 0, {}, []
+        for _ in range(a.rrt_runs):
+            path, dt = rrtconnect_band_aware(planner, q, q_goal, mode, a.time_limit)
+            times.append(dt)
+            if path is not None:
+                found += 1
+                v = band_check_of_path(ev, path)
+                verdicts[v] = verdicts.get(v, 0) + 1
+        print(f"OMPL RRTConnect on the band-aware validity checker and motion validator, goal of mode {mode}: "
+              f"path found {found}/{a.rrt_runs}, time median {np.median(times):.2f} s; band check of the paths: "
+              f"{verdicts or '-'}", flush=True)
 
 
 if __name__ == "__main__":

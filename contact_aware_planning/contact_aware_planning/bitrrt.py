@@ -24,7 +24,7 @@ import numpy as np
 from ompl import base as ob
 from ompl import geometric as og
 
-from .validity import StateEvaluator
+from .ompl_objects import BandAwareMotionValidator, BandAwareValidityChecker
 
 
 def band_distance(L1, L2, mode1, mode2) -> float:
@@ -92,10 +92,14 @@ class _Tree:
 
 
 class ContactAwareBiTRRT(ob.Planner):
-    def __init__(self, si, evaluator: StateEvaluator, mode: int, sides, params: BiTRRTParams | None = None,
-                 seed: int = 0, progress=None):
+    """The planner on OMPL's objects: the space information's band-aware validity checker and
+    motion validator (``ompl_objects``) decide validity; the checker's evaluations give the band
+    states and the costs."""
+
+    def __init__(self, si, checker: BandAwareValidityChecker, motion: BandAwareMotionValidator, mode: int,
+                 params: BiTRRTParams | None = None, seed: int = 0, progress=None):
         super().__init__(si, "ContactAwareBiTRRT")
-        self.ev, self.mode, self.sides = evaluator, int(mode), tuple(sides)
+        self.checker, self.motion, self.mode = checker, motion, int(mode)
         self.p = params or BiTRRTParams()
         self.rng = np.random.default_rng(seed)
         self.n = si.getStateDimension()
@@ -106,59 +110,10 @@ class ContactAwareBiTRRT(ob.Planner):
         self.progress = progress
         self.iterations = 0
         self.trees = None
-        self._cache = {}
 
     # ------------------------------------------------------------------ helpers
-    def _eval(self, q):
-        key = q.tobytes()
-        e = self._cache.get(key)
-        if e is None:
-            e = self.ev.evaluate(q, self.sides, no_contact=self.mode == 0)
-            if len(self._cache) < 200000:
-                self._cache[key] = e
-        return e
-
     def _node_mode(self, e):
         return self.mode if e.cost > 1e-9 else 0
-
-    def motion_valid(self, q1, q2) -> tuple[bool, float]:
-        """Valid at the checking resolution; returns (valid, max cost along the motion).
-
-        Besides each state's validity, the band must deform continuously. Between two checked
-        states whose band length changes by more than 1 cm, the motion is bisected down to
-        steps of 5 mrad, where a change larger than twice the largest displacement of the robot
-        surface is a jump: a part of the robot crossed the band's plane on the wrong side, or
-        the band would slip off the robot and snap back."""
-        d = float(np.linalg.norm(q2 - q1))
-        k = max(1, int(math.ceil(d / self.p.resolution)))
-        worst = 0.0
-        prev_q, prev_e = q1, self._eval(q1)
-        for i in range(1, k + 1):
-            q = q1 + (q2 - q1) * (i / k)
-            e = self._eval(q)
-            if not e.valid or not self._continuous(prev_q, prev_e, q, e, 0):
-                return False, math.inf
-            worst = max(worst, e.cost)
-            prev_q, prev_e = q, e
-        return True, worst
-
-    def _continuous(self, qa, ea, qb, eb, depth) -> bool:
-        if not (ea.bands and eb.bands):
-            return True
-        dl = float(np.max(np.abs(eb.lengths - ea.lengths)))
-        if dl <= 1e-4:
-            return True
-        Pa, Pb = self.ev.ps.surface_points(qa), self.ev.ps.surface_points(qb)  # cached: just evaluated
-        disp = float(np.max(np.linalg.norm(Pb - Pa, axis=1)))
-        step = float(np.linalg.norm(qb - qa))
-        if dl <= 2.0 * disp + 1e-4 and (dl <= 1e-2 or step <= 5e-3):
-            return True
-        if step < 1e-3 or depth > 12:
-            return dl <= 2.0 * disp + 1e-4
-        qm = 0.5 * (qa + qb)
-        em = self._eval(qm)
-        return em.valid and self._continuous(qa, ea, qm, em, depth + 1) and \
-            self._continuous(qm, em, qb, eb, depth + 1)
 
     def _transition(self, c_near, c_new, state):
         if c_new <= c_near:
@@ -177,8 +132,8 @@ class ContactAwareBiTRRT(ob.Planner):
 
     def _extend(self, tree, q_target, state, *, frontier=True):
         """One extension of ``tree`` toward q_target; returns (new index or None, reached)."""
-        e_t = self._eval(q_target)
-        L_t = e_t.lengths if e_t.bands else np.zeros(len(self.ev.bands))
+        e_t = self.checker.evaluation(q_target)
+        L_t = e_t.lengths if e_t.bands else np.zeros(len(self.checker.ev.bands))
         i, _ = tree.nearest(q_target, L_t, self._node_mode(e_t) if e_t.bands else 0, self.p.lambda_b)
         q_near = tree.Q[i]
         diff = q_target - q_near
@@ -190,10 +145,10 @@ class ContactAwareBiTRRT(ob.Planner):
         refinement = dist < self.p.step
         if frontier and refinement and state["n_ref"] > self.p.frontier_ratio * max(state["n_front"], 1):
             return None, False
-        ok, worst = self.motion_valid(q_near, q_new)
+        ok, worst = self.motion.check(q_near, q_new)
         if not ok:
             return None, False
-        e_new = self._eval(q_new)
+        e_new = self.checker.evaluation(q_new)
         if not self._transition(tree.cost[i], e_new.cost, state):
             return None, False
         state["c_range"] = max(state["c_range"], e_new.cost)
@@ -227,7 +182,7 @@ class ContactAwareBiTRRT(ob.Planner):
             gstates = [goal.getState(i) for i in range(goal.getStateCount())]
         else:
             gstates = [goal.getState()]
-        e_s = self._eval(q_start)
+        e_s = self.checker.evaluation(q_start)
         if not e_s.valid:
             return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
         ta, tb = _Tree(self.n), _Tree(self.n)
@@ -235,7 +190,7 @@ class ContactAwareBiTRRT(ob.Planner):
         costs = []
         for gs in gstates:  # every goal configuration is a root of the goal tree
             q_goal = np.array([gs[i] for i in range(self.n)])
-            e_g = self._eval(q_goal)
+            e_g = self.checker.evaluation(q_goal)
             if e_g.valid:
                 tb.add(q_goal, e_g.lengths, e_g.cost, self._node_mode(e_g), -1)
                 costs.append(e_g.cost)
@@ -276,5 +231,5 @@ class ContactAwareBiTRRT(ob.Planner):
     def clear(self):
         super().clear()
         self.trees = None
-        self._cache.clear()
+        self.checker.clear()
         self.iterations = 0

@@ -15,6 +15,7 @@ from contact_aware_common.config import RobotConfig, SceneConfig
 
 from .bitrrt import BiTRRTParams, ContactAwareBiTRRT, state_distance
 from .goal_optimization import optimize_goal
+from .ompl_objects import BandDeformationObjective, band_aware_space_information
 from .ik import IKSolver, pose_se3
 from .planning_scene import PlanningScene
 from .postprocess import (densify, impact_speed, shortcut, speed_limited_timing, time_parameterize,
@@ -91,9 +92,6 @@ class ReachPlanner:
             b.setHigh(i, float(robot.q_max[i]))
         space.setBounds(b)
         self.space = space
-        self.si = ob.SpaceInformation(space)
-        self.si.setStateValidityChecker(lambda s: True)  # the planner checks states itself
-        self.si.setup()
 
     def near_displacement(self, qa, qb) -> float:
         """Largest displacement from qa to qb of the surface points of the robot geoms that may
@@ -264,8 +262,10 @@ class ReachPlanner:
         return best
 
     def _plan_mode(self, q_start, q_goals, mode, sides, time_budget, seed, feedback, cancelled, t0):
-        si = self.si
+        si, checker, motion = band_aware_space_information(self.space, self.ev, sides, no_contact=mode == 0,
+                                                           resolution=self.params.resolution)
         pdef = ob.ProblemDefinition(si)
+        pdef.setOptimizationObjective(BandDeformationObjective(si, checker))
         s = si.allocState()
         for i in range(self.robot.n):
             s[i] = float(q_start[i])
@@ -282,7 +282,7 @@ class ReachPlanner:
             if feedback:
                 feedback(f"bitrrt mode {mode}", it, size, math.nan, time.perf_counter() - t0)
 
-        planner = ContactAwareBiTRRT(si, self.ev, mode, sides, self.params, seed=seed, progress=progress)
+        planner = ContactAwareBiTRRT(si, checker, motion, mode, self.params, seed=seed, progress=progress)
         planner.setProblemDefinition(pdef)
         planner.setup()
         end = time.perf_counter() + time_budget
@@ -296,21 +296,21 @@ class ReachPlanner:
             feedback(f"post-processing mode {mode}", planner.iterations, sum(len(t) for t in planner.trees),
                      math.nan, time.perf_counter() - t0)
         rng = np.random.default_rng(seed + 1)
-        path = shortcut(path, planner.motion_valid, lambda q: planner._eval(q).cost, rng)
+        path = shortcut(path, motion.check, lambda q: checker.evaluation(q).cost, rng)
         times, pos, vel = time_parameterize(path, self.robot.dq_max, self.velocity_scale)
         limits = []
         if np.any(self.impact_distance > 0):
             limits.append((self.near_displacement, self.v_impact))
         if self.v_transition > 0:
-            limits.append((lambda a, b: self.transition_displacement(planner._eval, a, b), self.v_transition))
+            limits.append((lambda a, b: self.transition_displacement(checker.evaluation, a, b), self.v_transition))
         if limits:
             times, pos, vel = speed_limited_timing(times, pos, limits)
         stretch, cost = 0.0, 0.0
         for a, b in zip(path[:-1], path[1:]):
-            ea, eb = planner._eval(a), planner._eval(b)
+            ea, eb = checker.evaluation(a), checker.evaluation(b)
             cost += state_distance(a, ea.lengths, mode, b, eb.lengths, mode, self.params.lambda_b)
         for q in densify(path, self.params.resolution):
-            stretch = max(stretch, planner._eval(q).max_stretch)
+            stretch = max(stretch, checker.evaluation(q).max_stretch)
         return PlanResult(SUCCESS, f"planned in mode {mode}", mode=mode, sides=sides, path=path, times=times,
                           positions=pos, velocities=vel, max_band_stretch=stretch, path_cost=cost,
                           iterations=planner.iterations, tree_size=sum(len(t) for t in planner.trees))

@@ -184,3 +184,47 @@ def test_band_link_transitions_are_slowed(planner):
                 share = (r.times[k + 1] - r.times[k]) / (len(densify([a, b], 0.01)) - 1)
                 assert d <= planner.v_transition * share * (1 + 1e-6) + 1e-9
     assert changes > 0  # the band does move from link to link on this path
+
+
+@pytest.mark.parametrize("mode", [ABOVE, BELOW])
+def test_ompl_rrtconnect_on_the_band_aware_objects_gives_a_valid_band_path(planner, mode):
+    """OMPL's own RRTConnect, given the space information with the band-aware validity checker
+    and motion validator (ompl_objects), plans a path the band model accepts for the mode's
+    sides; with a validity checker that accepts every state (the objects left out), RRTConnect
+    finds paths the band passes through (benchmark: 'bands ignored')."""
+    from contact_aware_planning.benchmark import band_check_of_path, rrtconnect_band_aware
+    from contact_aware_planning.ompl_objects import BandDeformationObjective, band_aware_space_information
+
+    cands, _ = planner.goal_candidates(ROBOT.home, request(mode, 0), np.random.default_rng(0))
+    q_goal = cands[mode][0][0]
+    sides = planner.ev.sides_for(q_goal, mode)
+    found = 0
+    for _ in range(3):
+        path, _ = rrtconnect_band_aware(planner, ROBOT.home, q_goal, mode, 20.0)
+        if path is None:
+            continue
+        found += 1
+        assert band_check_of_path(planner.ev, path) == "ok"
+        for q in densify(path, 0.01):
+            assert planner.ev.evaluate(q, sides).valid
+    assert found >= 2
+    # the objects agree with the evaluator they wrap
+    si, checker, motion = band_aware_space_information(planner.space, planner.ev, sides, no_contact=False,
+                                                       resolution=planner.params.resolution)
+    for q in (ROBOT.home, q_goal):
+        s = _state(si, q)
+        e = planner.ev.evaluate(q, sides)
+        assert checker.isValid(s) == e.valid
+        assert BandDeformationObjective(si, checker).stateCost(s).value() == pytest.approx(e.cost)
+    rng = np.random.default_rng(0)
+    q_bad = next(q for q in (rng.uniform(ROBOT.q_min, ROBOT.q_max) for _ in range(1000))
+                 if planner.ev.ps.in_collision(q))  # a state in collision with the cabinet
+    assert not checker.isValid(_state(si, q_bad))
+    assert not motion.check(ROBOT.home, q_bad)[0]
+
+
+def _state(si, q):
+    s = si.allocState()
+    for i in range(len(q)):
+        s[i] = float(q[i])
+    return s

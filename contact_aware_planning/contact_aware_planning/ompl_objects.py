@@ -1,0 +1,132 @@
+"""The band-aware validity as OMPL's own objects (Li, Zamora, Zheng, Coros, "Embracing Safe
+Contacts with Contact-aware Planning and Control"; docs/method.md, M6 and M8), ROS-free.
+
+* :class:`BandAwareValidityChecker` (``ob.StateValidityChecker``): a state is valid when
+  ``StateEvaluator.evaluate`` says so for the plan's band sides (no collision with the nominal
+  cabinet, ``L <= L_max`` for every band, only allowed links deform a band). Evaluations are
+  cached per state: the planner asks for the same states in its validity, motion, transition
+  and post-processing checks.
+* :class:`BandAwareMotionValidator` (``ob.MotionValidator``): a motion is valid when its states
+  at the checking resolution are, and the band deforms continuously between them (a jump of a
+  band's length means a part of the robot crossed the band's plane on the wrong side, or the
+  band would slip off the robot and snap back).
+* :class:`BandDeformationObjective` (``ob.OptimizationObjective``): the state cost is the band
+  deformation ``sum_b (L_b - |b1 - b0|)`` (m), the cost the BiTRRT's transition test uses; the
+  motion cost is its mean over the motion times the motion's length.
+
+Set on a ``SpaceInformation`` and a ``ProblemDefinition``, they let any OMPL planner plan with
+the band model: ``og.RRTConnect(si)`` sees the same validity as ``ContactAwareBiTRRT``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from ompl import base as ob
+
+from .validity import Evaluation, StateEvaluator
+
+CACHE_SIZE = 200000  # evaluations kept per checker (one plan, one mode)
+
+
+def state_vector(state, n: int) -> np.ndarray:
+    return np.array([state[i] for i in range(n)])
+
+
+class BandAwareValidityChecker(ob.StateValidityChecker):
+    def __init__(self, si, evaluator: StateEvaluator, sides, no_contact: bool = False):
+        super().__init__(si)
+        self.ev, self.sides, self.no_contact = evaluator, tuple(sides), bool(no_contact)
+        self.n = si.getStateDimension()
+        self._cache: dict[bytes, Evaluation] = {}
+
+    def evaluation(self, q: np.ndarray) -> Evaluation:
+        """The evaluation of joint vector ``q`` (rad), from the cache when it was asked before."""
+        q = np.asarray(q, float)
+        key = q.tobytes()
+        e = self._cache.get(key)
+        if e is None:
+            e = self.ev.evaluate(q, self.sides, no_contact=self.no_contact)
+            if len(self._cache) < CACHE_SIZE:
+                self._cache[key] = e
+        return e
+
+    def isValid(self, state) -> bool:  # noqa: N802 - OMPL's name
+        return self.evaluation(state_vector(state, self.n)).valid
+
+    def clear(self):
+        self._cache.clear()
+
+
+class BandAwareMotionValidator(ob.MotionValidator):
+    def __init__(self, si, checker: BandAwareValidityChecker, resolution: float):
+        super().__init__(si)
+        self.checker, self.resolution = checker, float(resolution)
+        self.n = si.getStateDimension()
+
+    def check(self, q1, q2) -> tuple[bool, float]:
+        """(valid, the largest state cost along the motion from q1 to q2, rad)."""
+        q1, q2 = np.asarray(q1, float), np.asarray(q2, float)
+        d = float(np.linalg.norm(q2 - q1))
+        k = max(1, int(math.ceil(d / self.resolution)))
+        worst = 0.0
+        prev_q, prev_e = q1, self.checker.evaluation(q1)
+        for i in range(1, k + 1):
+            q = q1 + (q2 - q1) * (i / k)
+            e = self.checker.evaluation(q)
+            if not e.valid or not self._continuous(prev_q, prev_e, q, e, 0):
+                return False, math.inf
+            worst = max(worst, e.cost)
+            prev_q, prev_e = q, e
+        return True, worst
+
+    def _continuous(self, qa, ea, qb, eb, depth) -> bool:
+        """Between two checked states whose band length changes by more than 1 cm, the motion is
+        bisected down to steps of 5 mrad, where a change larger than twice the largest
+        displacement of the robot's surface is a jump."""
+        if not (ea.bands and eb.bands):
+            return True
+        dl = float(np.max(np.abs(eb.lengths - ea.lengths)))
+        if dl <= 1e-4:
+            return True
+        ps = self.checker.ev.ps
+        Pa, Pb = ps.surface_points(qa), ps.surface_points(qb)  # cached: just evaluated
+        disp = float(np.max(np.linalg.norm(Pb - Pa, axis=1)))
+        step = float(np.linalg.norm(qb - qa))
+        if dl <= 2.0 * disp + 1e-4 and (dl <= 1e-2 or step <= 5e-3):
+            return True
+        if step < 1e-3 or depth > 12:
+            return dl <= 2.0 * disp + 1e-4
+        qm = 0.5 * (qa + qb)
+        em = self.checker.evaluation(qm)
+        return em.valid and self._continuous(qa, ea, qm, em, depth + 1) and \
+            self._continuous(qm, em, qb, eb, depth + 1)
+
+    def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 - OMPL's name
+        return self.check(state_vector(s1, self.n), state_vector(s2, self.n))[0]
+
+
+class BandDeformationObjective(ob.OptimizationObjective):
+    def __init__(self, si, checker: BandAwareValidityChecker):
+        super().__init__(si)
+        self.checker = checker
+        self.n = si.getStateDimension()
+
+    def stateCost(self, state):  # noqa: N802 - OMPL's name
+        return ob.Cost(self.checker.evaluation(state_vector(state, self.n)).cost)
+
+    def motionCost(self, s1, s2):  # noqa: N802 - OMPL's name
+        q1, q2 = state_vector(s1, self.n), state_vector(s2, self.n)
+        c = 0.5 * (self.checker.evaluation(q1).cost + self.checker.evaluation(q2).cost)
+        return ob.Cost(c * float(np.linalg.norm(q2 - q1)))
+
+
+def band_aware_space_information(space, evaluator: StateEvaluator, sides, *, no_contact: bool, resolution: float):
+    """A SpaceInformation of ``space`` with the band-aware checker and motion validator set."""
+    si = ob.SpaceInformation(space)
+    checker = BandAwareValidityChecker(si, evaluator, sides, no_contact)
+    motion = BandAwareMotionValidator(si, checker, resolution)
+    si.setStateValidityChecker(checker)
+    si.setMotionValidator(motion)
+    si.setup()
+    return si, checker, motion
