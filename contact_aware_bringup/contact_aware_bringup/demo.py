@@ -102,6 +102,11 @@ class DemoClient:
         p = msg.pose.position
         self.pose = np.array([p.x, p.y, p.z])
 
+    def recording(self, topic: str) -> bool:
+        """The recorder (node ``mcap_recorder``) subscribes to ``topic``: it discovers topics
+        every 0.2 s, so a topic that appeared just now may not be recorded yet."""
+        return any(i.node_name == "mcap_recorder" for i in self.node.get_subscriptions_info_by_topic(topic))
+
     def wait(self, predicate, timeout) -> bool:
         """Waits until predicate() holds (True) or timeout (False); Interrupted on Ctrl-C,
         SimulatorFault as soon as the simulator reports a fault."""
@@ -226,6 +231,13 @@ def run(a, stop: threading.Event) -> int:
             raise TimeoutError("timed out after 120 s waiting for the simulator's first state")
         say(f"simulator up after {time.monotonic() - t0:.1f} s; end-effector at {np.round(client.pose, 3).tolist()}")
 
+        # the actions' feedback is recorded only once the recorder has discovered the topics,
+        # which appear when the planner and the controller's goal receiver are up
+        watched = (ri.JOINT_STATES, ri.SIM_CONTACTS, f"{ri.PLAN_REACH}/_action/feedback",
+                   f"{ri.EXECUTE_TRAJECTORY}/_action/feedback")
+        if not client.wait(lambda: all(client.recording(t) for t in watched), 120):
+            missing = [t for t in watched if not client.recording(t)]
+            raise TimeoutError(f"timed out after 120 s waiting for the recorder to subscribe to {missing}")
         mode = PLAN_MODES[a.plan_mode]
         say(f"planning to {np.round(scene.goal.position, 3).tolist()} in mode {MODE_NAMES[mode]} "
             f"(time limit {a.time_limit:.0f} s, seed {a.seed})")

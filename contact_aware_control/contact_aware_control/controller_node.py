@@ -106,7 +106,7 @@ class ControllerNode(Node):
             action_name = self.resolve_topic_name(ri.EXECUTE_TRAJECTORY)
         except Exception:  # noqa: BLE001 - older rclpy: no remapping of the action's name
             action_name = ri.EXECUTE_TRAJECTORY
-        self.goals = GoalLink(action_name)
+        self.goals = GoalLink(action_name, prepare=self._prepare_goal)
         self.rejected_contacts = 0   # ticks held because a contact estimate was rejected
         self.clamped_contacts = 0    # contact values clamped
         self.merged_contacts = 0     # contacts merged into others
@@ -202,9 +202,28 @@ class ControllerNode(Node):
         self.pub_status.publish(s)
 
     # ----------------------------------------------------------------- action
+    def _prepare_goal(self, event):
+        """On the goal receiver's reader thread, off the tick: validates a goal's flat arrays
+        (vectorised) against the newest joint state; returns ("goal", _Goal) for the tick, or
+        sends the rejection and returns None."""
+        _, gid, names, times, positions, force_limit, goal_tolerance = event
+        q_now = self.last_q
+        if q_now is None:
+            self.goals.result(gid, error_code=R.FAULT, message="no joint state received yet")
+            return None
+        try:
+            traj = validate_trajectory(names, times, positions, self.robot, q_now=q_now)
+        except TrajectoryError as e:
+            self.goals.result(gid, error_code=R.INVALID_GOAL, message=str(e))
+            return None
+        f_max = force_limit if force_limit > 0 else self.f_max
+        if not math.isfinite(f_max):
+            self.goals.result(gid, error_code=R.INVALID_GOAL, message="force_limit is not finite")
+            return None
+        return ("goal", _Goal(gid, traj, f_max, goal_tolerance if goal_tolerance > 0 else self.tol))
+
     def _receive_goals(self):
-        """Goals and cancel requests from the goal receiver; a goal is validated here, on the
-        flat arrays (vectorised), and queued for the next start."""
+        """Prepared goals and cancel requests from the goal receiver, queued for the next start."""
         for event in self.goals.poll():
             if event[0] == "cancel":
                 gid = event[1]
@@ -213,21 +232,8 @@ class ControllerNode(Node):
                 for g in [g for g in self.pending if g.goal_id == gid]:
                     self.pending.remove(g)
                     self.goals.result(gid, error_code=R.CANCELED, message="canceled before it started")
-                continue
-            _, gid, names, times, positions, force_limit, goal_tolerance = event
-            if self.last_q is None:
-                self.goals.result(gid, error_code=R.FAULT, message="no joint state received yet")
-                continue
-            try:
-                traj = validate_trajectory(names, times, positions, self.robot, q_now=self.last_q)
-            except TrajectoryError as e:
-                self.goals.result(gid, error_code=R.INVALID_GOAL, message=str(e))
-                continue
-            f_max = force_limit if force_limit > 0 else self.f_max
-            if not math.isfinite(f_max):
-                self.goals.result(gid, error_code=R.INVALID_GOAL, message="force_limit is not finite")
-                continue
-            self.pending.append(_Goal(gid, traj, f_max, goal_tolerance if goal_tolerance > 0 else self.tol))
+            else:
+                self.pending.append(event[1])
 
     def _start_pending(self, t, q):
         if not self.pending:

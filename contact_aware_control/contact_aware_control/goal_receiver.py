@@ -8,9 +8,12 @@ child process, started by :class:`GoalLink`:
 * the child (``serve``) runs the action server on ``/contact_aware_controller/execute_trajectory``
   (the contract's name, goal, result and feedback); it converts each goal into flat arrays,
   joint names, times (N,) in s and positions (N, n) in rad, and sends them over a pipe;
-* the controller's tick polls the pipe (microseconds when it is empty), validates the arrays
-  (vectorised, ``trajectory.validate_trajectory``) and swaps the trajectory in between two
-  ticks; it sends back the result and the feedback, which the child publishes.
+* in the controller's process a reader thread receives them (blocked in the pipe's read
+  without the GIL, so a message of megabytes arriving in pieces never holds the tick) and
+  hands each goal to the controller's ``prepare`` (validation, ``trajectory.validate_trajectory``,
+  vectorised), still on the reader thread;
+* the tick takes the prepared goals from a queue (microseconds) and swaps the trajectory in
+  between two ticks; it sends back the result and the feedback, which the child publishes.
 
 Cancel requests go from the child to the tick, which ends the goal. When the controller's
 process ends, the pipe closes and the child exits; the child also stops on SIGINT/SIGTERM.
@@ -18,7 +21,9 @@ process ends, the pipe closes and the child exits; the child also stops on SIGIN
 from __future__ import annotations
 
 import multiprocessing
+import queue
 import threading
+from typing import Callable
 
 import numpy as np
 
@@ -26,25 +31,40 @@ CHILD_NODE = "contact_aware_controller_goals"
 
 
 class GoalLink:
-    """The controller's end of the pipe. Events from :meth:`poll`:
-    ``("goal", goal_id, joint_names, times, positions, force_limit, goal_tolerance)`` and
-    ``("cancel", goal_id)``."""
+    """The controller's end of the pipe. Events from :meth:`poll`: what ``prepare`` made of
+    ``("goal", goal_id, joint_names, times, positions, force_limit, goal_tolerance)`` (None:
+    dropped, the goal has its result), and ``("cancel", goal_id)``."""
 
-    def __init__(self, action_name: str):
+    def __init__(self, action_name: str, prepare: Callable[[tuple], tuple | None] = lambda e: e):
         ctx = multiprocessing.get_context("spawn")  # a fresh interpreter: no rclpy state inherited
         self.conn, child = ctx.Pipe()
+        self.prepare = prepare
+        self.events: queue.SimpleQueue = queue.SimpleQueue()
         self.proc = ctx.Process(target=serve, args=(child, action_name), name=CHILD_NODE, daemon=True)
         self.proc.start()
         child.close()
+        self.reader = threading.Thread(target=self._read, name="goal_reader", daemon=True)
+        self.reader.start()
+
+    def _read(self):
+        while True:
+            try:
+                event = self.conn.recv()
+            except (EOFError, OSError):
+                return  # the child is gone, or the link closed: no more goals
+            if event[0] == "goal":
+                event = self.prepare(event)
+            if event is not None:
+                self.events.put(event)
 
     def poll(self) -> list[tuple]:
+        """The events received since the last call (never blocks)."""
         events = []
-        try:
-            while self.conn.poll():
-                events.append(self.conn.recv())
-        except (EOFError, OSError):
-            pass  # the child is gone: no more goals
-        return events
+        while True:
+            try:
+                events.append(self.events.get_nowait())
+            except queue.Empty:
+                return events
 
     def _send(self, *msg):
         try:
