@@ -70,12 +70,19 @@ def rrtconnect(planner, q_start, q_goal, time_limit, bands_as_obstacles):
     si.setStateValidityChecker(valid)
     si.setStateValidityCheckingResolution(0.005)
     si.setup()
-    pdef = ob.ProblemDefinition(si)
+    return _solve_rrtconnect(si, ob.ProblemDefinition(si), q_start, q_goal, time_limit)
+
+
+def _solve_rrtconnect(si, pdef, q_start, q_goal, time_limit, step=None):
+    """OMPL's RRTConnect from q_start to q_goal on ``si``: (path as joint vectors, or None; s)."""
+    n = si.getStateDimension()
     s, g = si.allocState(), si.allocState()
     for i in range(n):
         s[i], g[i] = float(q_start[i]), float(q_goal[i])
     pdef.setStartAndGoalStates(s, g)
     rrt = og.RRTConnect(si)
+    if step is not None:
+        rrt.setRange(step)
     rrt.setProblemDefinition(pdef)
     rrt.setup()
     t0 = time.perf_counter()
@@ -93,24 +100,9 @@ def rrtconnect_band_aware(planner, q_start, q_goal, mode, time_limit):
     sides = planner.ev.sides_for(q_goal, mode)
     si, checker, motion = band_aware_space_information(planner.space, planner.ev, sides, no_contact=False,
                                                        resolution=planner.params.resolution)
-    n = planner.robot.n
     pdef = ob.ProblemDefinition(si)
     pdef.setOptimizationObjective(BandDeformationObjective(si, checker))
-    s, g = si.allocState(), si.allocState()
-    for i in range(n):
-        s[i], g[i] = float(q_start[i]), float(q_goal[i])
-    pdef.setStartAndGoalStates(s, g)
-    rrt = og.RRTConnect(si)
-    rrt.setRange(planner.params.step)
-    rrt.setProblemDefinition(pdef)
-    rrt.setup()
-    t0 = time.perf_counter()
-    status = rrt.solve(time_limit)
-    dt = time.perf_counter() - t0
-    if str(status) != "Exact solution":
-        return None, dt
-    path = pdef.getSolutionPath()
-    return [np.array([path.getState(i)[j] for j in range(n)]) for i in range(path.getStateCount())], dt
+    return _solve_rrtconnect(si, pdef, q_start, q_goal, time_limit, step=planner.params.step)
 
 
 def main():
