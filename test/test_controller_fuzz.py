@@ -179,7 +179,7 @@ def _check_stream(cmds, sim, ctl):
     assert len(Q) > 1000 and np.all(np.isfinite(Q))
     assert np.all(Q >= R.q_min - 1e-9) and np.all(Q <= R.q_max + 1e-9)
     assert np.all(np.abs(np.diff(Q, axis=0)) <= R.dq_max * 1e-3 + 1e-9)
-    sim.stop()
+    sim.stop(timeout=30.0)  # its summary is printed on a clean exit; a loaded machine is slow
     m = re.search(r"lockstep timeouts (\d+)", sim.output)
     assert m, sim.output[-2000:]
     assert int(m.group(1)) == 0, f"{m.group(1)} states waited more than {LOCKSTEP_TIMEOUT} s for a command"
@@ -204,6 +204,6 @@ def test_a_goal_of_100000_points_does_not_stall_the_tick(probe, launch):
     pts = q_now + np.outer(np.arange(n) / (n - 1), far - q_now)
     res = _send(probe, trajectory_msg(R.joint_names, times, pts), 300.0)
     assert res is not None and res.error_code == RES.SUCCESS, res and res.message
-    sim.stop()
+    sim.stop(timeout=30.0)  # its summary is printed on a clean exit; a loaded machine is slow
     m = re.search(r"lockstep timeouts (\d+)", sim.output)
     assert m and int(m.group(1)) == 0, sim.output[-1500:]

@@ -57,6 +57,7 @@ class NodeProcess:
         self.log_path = Path(log_path) if log_path else None
         self._lines: list[str] = []
         self._lock = threading.Lock()
+        self._ended = False
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, env=ros_env(env), text=True,
                                      start_new_session=True, bufsize=1)
@@ -104,8 +105,11 @@ class NodeProcess:
         return rc
 
     def stop(self, timeout: float = 10.0) -> int:
-        """SIGINT (clean shutdown with summary), then SIGTERM, then SIGKILL of the group."""
+        """SIGINT (clean shutdown with summary), then SIGTERM, then SIGKILL of the group. How the
+        child ended is appended to its output as a last line (a child that had already exited,
+        or needed more than SIGINT, says so: a missing summary is then explained)."""
         if self.alive():
+            how = "did not exit"
             for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
                 try:
                     os.killpg(self.proc.pid, sig)
@@ -113,13 +117,23 @@ class NodeProcess:
                     break
                 try:
                     self.proc.wait(wait)
+                    how = f"stopped by {signal.Signals(sig).name}"
                     break
                 except subprocess.TimeoutExpired:
                     continue
+            self._note_end(f"{how} (exit status {self.proc.returncode})")
         else:
             try:  # children of a finished leader
                 os.killpg(self.proc.pid, signal.SIGKILL)
             except (ProcessLookupError, PermissionError):
                 pass
+            self._note_end(f"had exited by itself before stop (exit status {self.proc.returncode})")
         self._reader.join(timeout=5)
         return self.proc.returncode
+
+    def _note_end(self, how: str):
+        self._reader.join(timeout=5)  # the child's own last lines first
+        with self._lock:
+            if not self._ended:
+                self._lines.append(f"[processes] {self.name} {how}\n")
+                self._ended = True
