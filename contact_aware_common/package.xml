@@ -12,7 +12,8 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>pinocchio</exec_depend>  <!-- with coal: the collision meshes of robot_surface -->
   <!-- example-robot-data (the robot description that robot_model and scene_builder load): no rosdep key in Jazzy; it comes from the PyPI wheel example-robot-data (requirements.txt). -->
   <!-- scene_builder imports mujoco. The packages that import scene_builder (franka_sim_bridge, contact_aware_planning) declare python3-mujoco-pip, so that a controller-only install does not pull MuJoCo. -->
   <test_depend>python3-pytest</test_depend>

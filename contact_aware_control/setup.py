@@ -18,12 +18,13 @@ setup(
     zip_safe=True,
     maintainer="Contact-aware team",
     maintainer_email="robotics@example.com",
-    description="Contact-aware control QP, online contact-stiffness estimation and contact force measurement; controller and estimator nodes.",
+    description="Contact-aware control QP, online contact-stiffness estimation and contact force measurement and contact localisation from joint torques; controller, estimator and localiser nodes.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "controller = contact_aware_control.controller_node:main",
             "stiffness_estimator = contact_aware_control.estimator_node:main",
+            "contact_localizer = contact_aware_control.localizer_node:main",
         ],
     },
 )

@@ -10,7 +10,11 @@ franka_sim_bridge:
     lockstep_timeout: 0.5        # s of wall time a state waits for its command
 stiffness_estimator:
   ros__parameters:
-    force_source: measured       # the demo remaps /contacts/measured to /sim/contacts
+    force_source: measured       # sensing skin: /contacts/measured remapped to /sim/contacts;
+                                 # sensing torque: the contact localiser's /contacts/measured
+contact_localizer:
+  ros__parameters:
+    scene: stowing               # its nominal cabinet and bands give the candidate contacts
     interval: 10
     forgetting: 0.98
 contact_aware_controller:

@@ -2,6 +2,12 @@
 
     python -m contact_aware_bringup.control_stack [--params-file stowing] [--scene S] [--mode lockstep]
         [--law qp|plain|nullspace] [--force-limit N] [--force-source measured|joint_torque]
+        [--sensing skin|torque]
+
+``--sensing skin`` (default): the simulator's ground-truth contacts stand in for a perfect
+tactile skin (/contacts/measured := /sim/contacts). ``--sensing torque``: what a Franka has, the
+contact localiser turns joint states and external joint torques into /contacts/measured, and no
+ground truth reaches the nodes (it stays on /sim/contacts, for the bag and the judging only).
 
 Runs until Ctrl-C (every process is stopped). ``start_stack`` is the same for tests and other
 launchers; in lockstep all nodes use the simulator's /clock (``use_sim_time``).
@@ -20,14 +26,21 @@ ensure_local_discovery()
 from .processes import NodeProcess  # noqa: E402
 
 
+SENSING = ("skin", "torque")
+
+
 def start_stack(scene=None, *, mode="lockstep", law=None, force_limit=None, force_source=None,
                 log_dir=None, sim_params=None, controller_params=None, estimator_params=None,
-                estimator=True, params_file=None):
+                estimator=True, params_file=None, sensing="skin"):
     """Starts the simulator, the estimator (unless ``estimator`` is False: the controller then
     reads the ground truth) and the controller. Each node gets ``params_file`` (a ROS 2
     parameters file) and, as overrides, only the arguments given here (None: the file's value,
     or the node's default). ``mode`` is the simulator's timing; in lockstep every node runs on
-    its /clock."""
+    its /clock. ``sensing``: where /contacts/measured comes from (module docstring)."""
+    if sensing not in SENSING:
+        raise ValueError(f"sensing must be one of {SENSING}, got {sensing!r}")
+    if sensing == "torque" and not estimator:
+        raise ValueError("sensing 'torque' needs the estimator (the controller would read the ground truth)")
     log = Path(log_dir) if log_dir else None
     if log:
         log.mkdir(parents=True, exist_ok=True)
@@ -39,12 +52,17 @@ def start_stack(scene=None, *, mode="lockstep", law=None, force_limit=None, forc
     cp = given(law=law, force_limit=None if force_limit is None else float(force_limit), use_sim_time=sim_time)
     cp.update(controller_params or {})
     args_contacts = []
+    if sensing == "torque":
+        procs.append(NodeProcess("contact_aware_control.localizer_node", given(scene=scene, use_sim_time=sim_time),
+                                 name="localizer", log_path=log / "localizer.log" if log else None,
+                                 params_file=params_file))
     if estimator:
         ep = given(force_source=force_source, use_sim_time=sim_time)
         ep.update(estimator_params or {})
+        remap = ["--ros-args", "-r", "/contacts/measured:=/sim/contacts"] if sensing == "skin" else []
         procs.append(NodeProcess("contact_aware_control.estimator_node", ep, name="estimator",
                                  log_path=log / "estimator.log" if log else None, params_file=params_file,
-                                 args=["--ros-args", "-r", "/contacts/measured:=/sim/contacts"]))
+                                 args=remap))
     else:  # the controller reads the simulator's ground truth directly
         args_contacts = ["--ros-args", "-r", "/contacts/estimated:=/sim/contacts"]
     procs.append(NodeProcess("contact_aware_control.controller_node", cp, name="controller",
@@ -68,6 +86,8 @@ def main(argv=None):
     ap.add_argument("--law", default=None, choices=["qp", "plain", "nullspace"])
     ap.add_argument("--force-limit", type=float, default=None)
     ap.add_argument("--force-source", default=None, choices=["measured", "joint_torque"])
+    ap.add_argument("--sensing", default="skin", choices=SENSING,
+                    help="skin: the simulator's contacts as a perfect skin; torque: the contact localiser")
     ap.add_argument("--log-dir", default=None)
     a = ap.parse_args(argv)
     from contact_aware_common.config import ConfigError, load_params_file
@@ -77,7 +97,8 @@ def main(argv=None):
     except ConfigError as e:
         ap.error(str(e))
     procs = start_stack(a.scene, mode=a.mode, law=a.law, force_limit=a.force_limit,
-                        force_source=a.force_source, log_dir=a.log_dir, params_file=params_file)
+                        force_source=a.force_source, log_dir=a.log_dir, params_file=params_file,
+                        sensing=a.sensing)
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -199,7 +199,7 @@ def start_processes(a, scene, run_dir):
     frames = ({"frames_dir": str(run_dir / "report" / "frames"), "frame_period": a.frame_period}
               if a.frame_period > 0 else {})
     procs += start_stack(a.scene_option, mode=a.mode, law=a.law_option, force_limit=a.force_limit_option,
-                         log_dir=run_dir, sim_params=frames, params_file=a.params_path)
+                         log_dir=run_dir, sim_params=frames, params_file=a.params_path, sensing=a.sensing)
     return procs
 
 
@@ -209,7 +209,8 @@ def run(a, stop: threading.Event) -> int:
     scene = load_scene(a.scene)
     run_dir = Path(a.run_dir) if a.run_dir else Path(a.out) / datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir.mkdir(parents=True, exist_ok=True)
-    summary = {"scene": scene.name, "sim_mode": a.mode, "law": a.law, "force_limit": a.force_limit,
+    summary = {"scene": scene.name, "sim_mode": a.mode, "law": a.law, "sensing": a.sensing,
+               "force_limit": a.force_limit,
                "goal_position": [float(v) for v in scene.goal.position], "run_dir": str(run_dir),
                "bag": str(run_dir), "interrupted": False}
 
@@ -219,7 +220,8 @@ def run(a, stop: threading.Event) -> int:
         except BrokenPipeError:  # the reader went away (make demo | head): stop as on Ctrl-C
             sys.stdout = open(os.devnull, "w")
             stop.set()
-    say(f"run directory {run_dir}; starting simulator ({a.mode}, scene {scene.name}), estimator, "
+    say(f"run directory {run_dir}; starting simulator ({a.mode}, scene {scene.name}), "
+        + ("contact localiser, " if a.sensing == "torque" else "") + "estimator, "
         f"controller (f_max {a.force_limit} N), planner and recorder")
     procs = []
     client = None
@@ -341,6 +343,9 @@ def main(argv=None):
                     help="which side of the bands the arm goes (any: the cheaper of the feasible modes)")
     ap.add_argument("--force-limit", type=float, default=None, help="f_max, N; default: the parameters file's")
     ap.add_argument("--seed", type=int, default=0, help="planner seed")
+    ap.add_argument("--sensing", default="skin", choices=["skin", "torque"],
+                    help="skin: the simulator's contacts as a perfect tactile skin; torque: contacts localised "
+                         "from the joint torques (contact_localizer), no ground truth in the loop")
     ap.add_argument("--time-limit", type=float, default=30.0, help="planning time limit, s")
     ap.add_argument("--collision-margin", type=float, default=None,
                     help="planner clearance to the nominal cabinet, m (covers its pose error)")

@@ -206,6 +206,12 @@ class RobotConfig:
     home: np.ndarray
     band_contact_links: list[str]
     source: str = ""
+    # the simulator's model of the driver's external joint torques (robot file,
+    # external_torque_sensor): bias (N m), white noise std before the filter (N m), first-order
+    # low-pass cutoff (Hz, 0: none)
+    torque_bias: np.ndarray | None = None
+    torque_noise_std: np.ndarray | None = None
+    torque_filter_cutoff: float = 0.0
 
     @property
     def n(self) -> int:
@@ -269,13 +275,21 @@ def load_robot(name_or_path: str = "panda") -> RobotConfig:
     home = r.vector("home", n)
     if not (np.all(home >= q_min) and np.all(home <= q_max)):
         raise r.err("home", "is outside the joint position limits")
+    bias, noise, cutoff = np.zeros(n), np.zeros(n), 0.0
+    if r.has("external_torque_sensor"):
+        ts = r.sub("external_torque_sensor")
+        bias = ts.vector("bias", n)
+        noise = ts.vector("noise_std", n, nonneg=True)
+        cutoff = ts.number("filter_cutoff", 0.0, nonneg=True)
+        ts.done()
     band_links = r.strings("band_contact_links")
     unknown = [l for l in band_links if l not in links]
     if unknown:
         raise r.err("band_contact_links", f"names links not in link_names: {unknown}")
     r.done()
     return RobotConfig(name, pkg, urdf, ren_from, ren_to, joints, links, base, ee, q_min, q_max,
-                       dq_max, tau_max, kq, dq, arm, home, band_links, str(path))
+                       dq_max, tau_max, kq, dq, arm, home, band_links, str(path),
+                       torque_bias=bias, torque_noise_std=noise, torque_filter_cutoff=cutoff)
 
 
 # --------------------------------------------------------------------------- scene

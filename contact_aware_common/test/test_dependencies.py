@@ -35,7 +35,8 @@ def _loaded_after_import(module: str) -> dict:
 
 
 @pytest.mark.parametrize("module", ["contact_aware_control.controller_node",
-                                    "contact_aware_control.estimator_node"])
+                                    "contact_aware_control.estimator_node",
+                                    "contact_aware_control.localizer_node"])
 def test_control_nodes_load_no_mujoco_and_no_simulator(module):
     loaded = _loaded_after_import(module)
     assert loaded == {"mujoco": False, "sim": False, "planning": False, "MUJOCO_GL": False}, loaded

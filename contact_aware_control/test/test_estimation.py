@@ -83,7 +83,8 @@ def test_association_by_link_object_and_proximity():
 
 def test_joint_torque_measurement_recovers_sim_forces():
     sc = load_scene(str(SCENES / "band_push.yaml"))
-    sim = FrankaSim(ROBOT, sc)
+    # the ideal torque sensor (no bias, noise or lag): the NNLS split itself is tested here
+    sim = FrankaSim(ROBOT, sc, torque_bias=np.zeros(7), torque_noise_std=0.0, torque_filter_cutoff=0.0)
     a = ROBOT.home.copy()
     b = a.copy()
     b[0] = 0.8

@@ -23,7 +23,7 @@ from ompl import util as ou
 
 from contact_aware_common.config import load_robot, load_scene
 
-from .band_model import ABOVE, BELOW
+from contact_aware_common.band_model import ABOVE, BELOW
 from .ompl_objects import BandDeformationObjective, band_aware_space_information
 from .planner import PlanRequest, ReachPlanner
 from .postprocess import densify

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import proxsuite
 
-from .band_model import BandState
+from contact_aware_common.band_model import BandState
 
 
 def band_length_gradient(rm, st: BandState) -> np.ndarray:

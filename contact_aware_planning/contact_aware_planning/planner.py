@@ -20,7 +20,7 @@ from .ik import IKSolver, pose_se3
 from .planning_scene import PlanningScene
 from .postprocess import (densify, impact_speed, shortcut, speed_limited_timing, time_parameterize,
                           transition_speed)
-from .band_model import NO_CONTACT
+from contact_aware_common.band_model import NO_CONTACT
 from .validity import MODES, StateEvaluator
 
 ANY = 255

@@ -1,6 +1,6 @@
 """The planner's own model of the world: the robot and the *nominal* cabinet (no pose error),
 compiled by the same scene builder as the simulator, without the bands (they are modelled by
-``band_model``). MuJoCo gives the robot's surface points (the collision meshes' vertices) and
+``contact_aware_common.band_model``). MuJoCo gives the robot's surface points (the collision meshes' vertices) and
 the robot-cabinet collision check (MuJoCo's narrow phase on the planner's model, not a
 hand-written test). ROS-free.
 """

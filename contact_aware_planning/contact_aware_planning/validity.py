@@ -15,7 +15,7 @@ import numpy as np
 
 from contact_aware_common.config import RobotConfig, SceneConfig
 
-from .band_model import ABOVE, BELOW, NO_CONTACT, BandModel, BandState
+from contact_aware_common.band_model import ABOVE, BELOW, NO_CONTACT, BandModel, BandState
 from .planning_scene import PlanningScene
 
 MODES = (NO_CONTACT, ABOVE, BELOW)

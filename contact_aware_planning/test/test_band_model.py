@@ -4,7 +4,7 @@ import pytest
 
 from contact_aware_common.robot_model import RobotModel
 from contact_aware_control.trajectory import JointTrajectory
-from contact_aware_planning.band_model import ABOVE, BELOW, BandModel
+from contact_aware_common.band_model import ABOVE, BELOW, BandModel
 from contact_aware_planning.bitrrt import band_distance, state_distance
 from contact_aware_planning.goal_optimization import band_length_gradient
 from contact_aware_planning.planner import PlanRequest, ReachPlanner

@@ -3,7 +3,7 @@ paths, goal optimisation, error codes, cancel, determinism."""
 import numpy as np
 import pytest
 
-from contact_aware_planning.band_model import ABOVE, BELOW, NO_CONTACT
+from contact_aware_common.band_model import ABOVE, BELOW, NO_CONTACT
 from contact_aware_planning.goal_optimization import optimize_goal
 from contact_aware_planning.ik import pose_se3
 from contact_aware_planning.planner import (ANY, CANCELED, INVALID_GOAL, NO_IK, NO_PATH, SUCCESS,

@@ -80,7 +80,9 @@ class SimBridgeNode(Node):
         self.sim = FrankaSim(
             robot, scene, apply_pose_error=bool(gp("apply_pose_error")), timestep=self.dt,
             substeps=int(gp("substeps")), torque_bias=bias or None,
-            torque_noise_std=float(gp("torque_noise_std")), seed=int(gp("seed")), q_init=home or None)
+            torque_noise_std=None if gp("torque_noise_std") < 0 else float(gp("torque_noise_std")),
+            torque_filter_cutoff=None if gp("torque_filter_cutoff") < 0 else float(gp("torque_filter_cutoff")),
+            seed=int(gp("seed")), q_init=home or None)
         self.robot = robot
         self.lockstep_timeout = float(gp("lockstep_timeout"))
         self.wait_first = bool(gp("lockstep_wait_first_command"))

@@ -75,10 +75,12 @@ class SimContact:
 
 class FrankaSim:
     def __init__(self, robot: RobotConfig, scene: SceneConfig | None, *, apply_pose_error=True,
-                 timestep=0.001, substeps=0, torque_bias=None, torque_noise_std=0.0, seed=0,
-                 q_init=None, max_speed=MAX_SPEED):
+                 timestep=0.001, substeps=0, torque_bias=None, torque_noise_std=None,
+                 torque_filter_cutoff=None, seed=0, q_init=None, max_speed=MAX_SPEED):
         """``timestep``: the control period (one ``step``); ``substeps``: physics steps per
-        period, 0 = ``stable_substeps`` of the scene."""
+        period, 0 = ``stable_substeps`` of the scene. The external torques' bias (N m, per
+        joint), noise (N m, a scalar or per joint) and filter cutoff (Hz, 0: none) default to the
+        robot file's ``external_torque_sensor`` (None); zeros give the ideal sensor."""
         self.robot = robot
         self.scene = scene
         self.control_period = float(timestep)
@@ -91,10 +93,21 @@ class FrankaSim:
         self.model = self.sm.model
         self.data = mujoco.MjData(self.model)
         self.n = robot.n
-        self.torque_bias = np.zeros(self.n) if torque_bias is None else np.asarray(torque_bias, float)
+        zeros = np.zeros(self.n)
+        self.torque_bias = np.asarray(robot.torque_bias if torque_bias is None and robot.torque_bias is not None
+                                      else zeros if torque_bias is None else torque_bias, float)
         if self.torque_bias.shape != (self.n,):
             raise ValueError(f"torque_bias must have {self.n} entries")
-        self.torque_noise_std = float(torque_noise_std)
+        noise = robot.torque_noise_std if torque_noise_std is None else torque_noise_std
+        self.torque_noise_std = np.broadcast_to(np.asarray(zeros if noise is None else noise, float), (self.n,)).copy()
+        if np.any(self.torque_noise_std < 0):
+            raise ValueError("torque_noise_std must be >= 0")
+        cutoff = robot.torque_filter_cutoff if torque_filter_cutoff is None else float(torque_filter_cutoff)
+        if cutoff < 0:
+            raise ValueError("torque_filter_cutoff must be >= 0")
+        self.torque_filter_cutoff = cutoff
+        # first-order low-pass per control period: y += a (x - y), a = 1 - exp(-2 pi fc dt)
+        self._tau_alpha = 1.0 - np.exp(-2 * np.pi * cutoff * self.control_period) if cutoff > 0 else 1.0
         self.rng = np.random.default_rng(seed)
         self.rejected_commands = 0
         self.accepted_commands = 0
@@ -113,10 +126,10 @@ class FrankaSim:
         self.data.ctrl[:] = q
         self.q_cmd = q.copy()
         mujoco.mj_forward(self.model, self.data)
-        self._tau_noise = np.zeros(self.n)
         self.fault = None
         self._contacts = self._contact_sums()  # the state's own contacts
         self._tau_ext = self.data.qfrc_constraint[self.sm.dof_adr].copy()
+        self._tau_filtered = self._tau_ext.copy()
 
     @property
     def time(self) -> float:
@@ -142,8 +155,9 @@ class FrankaSim:
         return self._tau_ext.copy()
 
     def external_torques(self) -> np.ndarray:
-        """tau_ext_hat as a Franka reports it: truth + bias + noise (noise drawn per step)."""
-        return self.tau_ext_true + self.torque_bias + self._tau_noise
+        """tau_ext_hat_filtered as a Franka reports it: bias + lowpass(truth + noise), the noise
+        drawn and the filter stepped once per control period."""
+        return self._tau_filtered + self.torque_bias
 
     def ee_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """End-effector position and quaternion (x, y, z, w) in the base frame."""
@@ -232,8 +246,9 @@ class FrankaSim:
                 k = float(self.substeps)
                 self._contacts = {key: [e[0] / k, e[1] / k, e[2] / k] for key, e in sums.items()}
                 self._tau_ext = tau / k
-        if self.torque_noise_std > 0:
-            self._tau_noise = self.rng.normal(0.0, self.torque_noise_std, self.n)
+            x = self._tau_ext + (self.rng.normal(0.0, 1.0, self.n) * self.torque_noise_std
+                                 if np.any(self.torque_noise_std > 0) else 0.0)
+            self._tau_filtered += self._tau_alpha * (x - self._tau_filtered)
 
     def _instability(self) -> str:
         """'' or what went unstable in the last physics step (MuJoCo's bad-acceleration warning,

@@ -58,17 +58,24 @@ franka_sim_bridge:
   torque_bias:
     type: double_array
     default_value: []
-    description: "N m, bias of the external joint torques; empty: none (else one value per joint)"
+    description: "N m, bias of the external joint torques; empty: the robot file's external_torque_sensor.bias (else one value per joint)"
     read_only: true
     validation:
       size_lt<>: [8]
   torque_noise_std:
     type: double
-    default_value: 0.0
-    description: "N m, standard deviation of the external joint torques' noise"
+    default_value: -1.0
+    description: "N m, standard deviation of the external joint torques' white noise (before the filter); negative: the robot file's"
     read_only: true
     validation:
-      gt_eq<>: [0.0]
+      gt_eq<>: [-1.0]
+  torque_filter_cutoff:
+    type: double
+    default_value: -1.0
+    description: "Hz, cutoff of the external joint torques' first-order low-pass (tau_ext_hat_filtered); 0: none; negative: the robot file's"
+    read_only: true
+    validation:
+      gt_eq<>: [-1.0]
   seed:
     type: int
     default_value: 0

@@ -1,0 +1,241 @@
+"""Contact localisation from joint torques and the scene model, ROS-free: how a Franka without
+tactile skin knows where it touches (Li, Zamora, Zheng, Coros, "Embracing Safe Contacts with
+Contact-aware Planning and Control": the controller's force bound needs, for every contact i, the
+link l_i, the point p_i and the normal n_i of its reduced Jacobian ``Ju_i = n_i^T J(q, p_i)``,
+and the normal force f_i).
+
+1. **Candidates from the scene.** Every contact the world model allows at q:
+   * the nominal cabinet's boxes, grown by their pose uncertainty: for each (link, box) pair
+     whose closest surface point lies within ``candidate_distance`` of the box (signed distance
+     of the robot's surface points, ``RobotSurface``, to the box), that point and the box's
+     outward normal there;
+   * each band's model (``contact_aware_common.band_model``: the shortest path from anchor to
+     anchor over the robot's surface, paper Sec. IV) at q, on the side the robot met the band
+     from (the side is kept while the robot is through the band's rest plane, as a band cannot
+     pass through the arm); its contacts merged per link: the mean point and the normalised sum
+     of the normals (the direction the band pulls the link).
+   Candidates are refreshed every ``refresh_states`` states; in between, their points move with
+   their links (kept in link coordinates) and their Jacobians are taken at the current q.
+2. **Forces from the torque residual.** With the bias removed, the normal forces of the
+   candidates solve the regularised non-negative least squares
+
+       min_f || Ju^T f - (tau_ext - b) ||^2 + rho ||f||^2   s.t.  f >= 0,
+
+   (scipy's NNLS on the stacked system). The candidates with a force above
+   ``force_threshold`` are the localised contacts. A residual whose norm is below
+   ``detection_torque`` is noise: no contact.
+3. **Bias.** ``b`` is the mean of the first ``tare_states`` torques (the robot at rest, nothing
+   within reach: a tare as on the robot), then tracked while no candidate exists (the arm in
+   free space) by a first-order filter of time constant ``bias_time_constant``.
+
+What this does not do: a contact on a surface the scene does not model (an unexpected object)
+has no candidate; its torque is left in the residual (``residual_norm``) and mis-assigned to
+candidates that can explain part of it. A cabinet off by more than ``candidate_distance`` is not
+found. Where geometry alone is ambiguous (two candidates with near-parallel ``Ju`` rows), NNLS
+picks one; a contact particle filter (Manuelli and Tedrake, 2016) would track both hypotheses.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import nnls
+
+from contact_aware_common.band_model import ABOVE, BELOW, BandModel
+from contact_aware_common.config import RobotConfig, SceneConfig
+from contact_aware_common.robot_model import RobotModel
+from contact_aware_common.robot_surface import RobotSurface
+
+
+@dataclass
+class Candidate:
+    link: str
+    object: str
+    local: np.ndarray    # point in the link's frame
+    normal: np.ndarray   # unit, world: the direction of the force on the robot
+
+
+@dataclass
+class LocalizedContact:
+    link: str
+    object: str
+    position: np.ndarray  # world (base frame)
+    normal: np.ndarray
+    force: float          # N, >= force_threshold
+
+
+def box_signed_distance(points_box: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distance (m, < 0 inside) of points (box frame) to a box of half extents ``half``,
+    and the outward unit normal of the box at each point's closest feature (box frame)."""
+    d = np.abs(points_box) - half                    # per axis, > 0 outside the slab
+    out = np.maximum(d, 0.0)
+    dist_out = np.linalg.norm(out, axis=1)
+    outside = dist_out > 0
+    sd = np.where(outside, dist_out, d.max(axis=1))  # inside: minus the depth to the nearest face
+    n = np.zeros_like(d)
+    n[outside] = out[outside] / dist_out[outside, None]
+    face = np.argmax(d, axis=1)
+    inside = np.nonzero(~outside)[0]
+    n[inside, face[inside]] = 1.0
+    return sd, n * np.where(points_box >= 0, 1.0, -1.0)
+
+
+class ContactLocalizer:
+    def __init__(self, robot: RobotConfig, scene: SceneConfig, model: RobotModel | None = None, *,
+                 candidate_distance=0.04, refresh_states=10, force_threshold=1.0, detection_torque=0.5,
+                 regularization=1e-3, tare_states=300, bias_time_constant=5.0, period=1e-3,
+                 cone_angle=0.5):
+        self.robot, self.scene = robot, scene
+        self.model = model or RobotModel(robot)
+        self.surface = RobotSurface(robot, self.model)
+        self.candidate_distance = float(candidate_distance)
+        self.refresh_states = int(refresh_states)
+        self.force_threshold = float(force_threshold)
+        self.detection_torque = float(detection_torque)
+        self.rho = float(regularization)
+        self.cone_angle = float(cone_angle)
+        self.tare_states = int(tare_states)
+        self.bias_gain = min(1.0, float(period) / float(bias_time_constant))
+        T = scene.cabinet_transform(with_error=False)  # the nominal cabinet: the real pose is unknown
+        self.boxes = [(b.name, T[:3, :3], T[:3, :3] @ b.pos + T[:3, 3], 0.5 * np.asarray(b.size, float))
+                      for b in scene.boxes]
+        self.bands = []
+        for b in scene.bands:
+            b0, b1 = scene.band_anchors(b, with_error=False)
+            bm = BandModel(b0, b1, b.max_length, b.radius)
+            robot_side = float(np.sign(bm.crossing_side(np.zeros((1, 3)))[0]) or -1.0)
+            self.bands.append((b.name, bm, robot_side))
+        self.band_side: dict[str, int | None] = {name: None for name, _, _ in self.bands}
+        self.bias = np.zeros(robot.n)
+        self._tare_sum, self._tare_count = np.zeros(robot.n), 0
+        self.candidates: list[Candidate] = []
+        self._states = 0
+        self.residual_norm = 0.0
+
+    # ---------------------------------------------------------------- bias
+    @property
+    def tared(self) -> bool:
+        return self._tare_count >= self.tare_states
+
+    def _track_bias(self, tau):
+        if not self.tared:
+            self._tare_sum += tau
+            self._tare_count += 1
+            self.bias = self._tare_sum / self._tare_count
+        elif not self.candidates:
+            self.bias += self.bias_gain * (tau - self.bias)
+
+    # ---------------------------------------------------------------- candidates
+    def _cabinet_candidates(self, P) -> list[Candidate]:
+        out = []
+        L = self.surface.point_link
+        for name, R, c, half in self.boxes:
+            sd, n_box = box_signed_distance((P - c) @ R, half)
+            near = np.nonzero(sd < self.candidate_distance)[0]
+            if near.size == 0:
+                continue
+            for li in np.unique(L[near]):
+                on = near[L[near] == li]
+                k = on[np.argmin(sd[on])]
+                link = self.surface.link_names[li]
+                out.append(Candidate(link, name, self.surface.to_local(link, P[k]), R @ n_box[k]))
+        return out
+
+    def _band_candidates(self, P) -> list[Candidate]:
+        out = []
+        for name, bm, robot_side in self.bands:
+            cross = bm.crossing_side(P) * robot_side
+            rel = P - bm.b0
+            s = rel @ bm.e_s
+            through = (cross < 0) & (s > 0) & (s < bm.L0)
+            if not np.any(through):
+                self.band_side[name] = None
+                continue
+            if self.band_side[name] is None:  # the side the robot met the band from
+                h = rel[through] @ bm.e_h
+                self.band_side[name] = ABOVE if np.median(h) > 0 else BELOW
+            st = bm.evaluate(P, self.surface.point_link, self.surface.link_names, self.band_side[name],
+                             robot_side=robot_side)
+            out += self._near_path(name, st.path, P, through)
+        return out
+
+    def _near_path(self, name, path, P, through) -> list[Candidate]:
+        """One candidate per link that has a point through the band's rest plane within
+        ``candidate_distance`` of the modelled band (the path from anchor to anchor): the real
+        band lies within the cabinet's pose error of the model, so the links near the model's
+        path are those it may touch. The normal is the model's contact normal at the path's
+        nearest wrap point k, ``(u_prev + u_next) / |u_prev + u_next|`` with u the unit vectors
+        from k to its neighbours (the direction the band pulls the robot, paper Sec. IV). A
+        straight band (no wrap point) gives none."""
+        if len(path) < 3:
+            return []
+        V = path[1:-1]
+        u0, u1 = path[:-2] - V, path[2:] - V
+        nv = u0 / np.linalg.norm(u0, axis=1, keepdims=True) + u1 / np.linalg.norm(u1, axis=1, keepdims=True)
+        nv /= np.maximum(np.linalg.norm(nv, axis=1, keepdims=True), 1e-12)
+        a, ab = path[:-1], np.diff(path, axis=0)                    # segments (S x 3)
+        idx = np.nonzero(through)[0]
+        X = P[idx]
+        t = np.clip(np.einsum("nsk,sk->ns", X[:, None, :] - a[None], ab) / np.einsum("sk,sk->s", ab, ab), 0, 1)
+        dmin = np.linalg.norm(X[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=2).min(axis=1)
+        L = self.surface.point_link[idx]
+        out = []
+        for li in np.unique(L[dmin < self.candidate_distance]):
+            on = np.nonzero((L == li) & (dmin < self.candidate_distance))[0]
+            p = X[on[np.argmin(dmin[on])]]
+            n = nv[np.argmin(np.linalg.norm(V - p, axis=1))]
+            link = self.surface.link_names[li]
+            out.append(Candidate(link, name, self.surface.to_local(link, p), n.copy()))
+        return out
+
+    def refresh_candidates(self, q):
+        P = self.surface.points(q)
+        self.candidates = self._cabinet_candidates(P) + self._band_candidates(P)
+
+    # ---------------------------------------------------------------- one state
+    def update(self, q, tau_ext) -> list[LocalizedContact]:
+        """The contacts at joint state q (rad) with external torques ``tau_ext`` (N m, as the
+        driver reports them, bias included). Before the tare is complete: none."""
+        q, tau = np.asarray(q, float), np.asarray(tau_ext, float)
+        if q.shape != (self.robot.n,) or tau.shape != (self.robot.n,):
+            raise ValueError(f"q and tau_ext must have {self.robot.n} entries")
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(tau))):
+            raise ValueError("non-finite joint state or torque")
+        if self._states % self.refresh_states == 0:
+            self.refresh_candidates(q)
+        else:
+            self.model.update(q)
+        self._states += 1
+        self._track_bias(tau)
+        r = tau - self.bias
+        self.residual_norm = float(np.linalg.norm(r))
+        if not self.tared or not self.candidates or self.residual_norm < self.detection_torque:
+            return []
+        pts = [self.surface.to_world(c.link, c.local) for c in self.candidates]
+        D = [_cone(c.normal, self.cone_angle) for c in self.candidates]       # directions per candidate
+        cols = [d @ self.model.point_jacobian(c.link, p) for c, p, d in zip(self.candidates, pts, D)]
+        A = np.vstack(cols).T                                                 # n x (5 m)
+        m = A.shape[1]
+        f, _ = nnls(np.vstack([A, np.sqrt(self.rho) * np.eye(m)]), np.r_[r, np.zeros(m)])
+        self.residual_norm = float(np.linalg.norm(A @ f - r))
+        out, k = [], 0
+        for c, p, d in zip(self.candidates, pts, D):
+            F = f[k:k + len(d)] @ d   # the resultant force on the link
+            k += len(d)
+            fn = float(np.linalg.norm(F))
+            if fn >= self.force_threshold:
+                out.append(LocalizedContact(c.link, c.object, p, F / fn, fn))
+        return out
+
+
+def _cone(n, angle) -> np.ndarray:
+    """The model normal and four directions tilted from it by ``angle`` (rad): NNLS over them
+    finds the force in the cone around the model normal, so a normal that the model gets wrong
+    by less than ``angle`` (a band displaced by the cabinet's pose error) is still explained."""
+    if angle <= 0:
+        return n[None, :]
+    a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(n, a)
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([n, c * n + s * a, c * n - s * a, c * n + s * b, c * n - s * b])

@@ -1,0 +1,79 @@
+# Parameters of the contact localiser (generate_parameter_library's schema format).
+contact_localizer:
+  robot:
+    type: string
+    default_value: panda
+    description: "robot file: a name in config/robots/ or a path to a robot YAML file"
+    read_only: true
+    validation:
+      not_empty<>: []
+  scene:
+    type: string
+    default_value: stowing
+    description: "scene file (config/scenes/ name or path): the nominal cabinet boxes and the bands' model give the candidate contacts"
+    read_only: true
+    validation:
+      not_empty<>: []
+  candidate_distance:
+    type: double
+    default_value: 0.04
+    description: "m, a link within this distance of a nominal cabinet box or of the modelled band is a candidate (the cabinet's pose uncertainty plus a margin)"
+    read_only: true
+    validation:
+      bounds<>: [0.0, 0.2]
+  refresh_states:
+    type: int
+    default_value: 10
+    description: "joint states between two refreshes of the candidates (the band model and the box distances); in between they move with their links"
+    read_only: true
+    validation:
+      bounds<>: [1, 1000]
+  force_threshold:
+    type: double
+    default_value: 1.0
+    description: "N, a candidate with a smaller force is not reported"
+    read_only: true
+    validation:
+      gt_eq<>: [0.0]
+  detection_torque:
+    type: double
+    default_value: 0.5
+    description: "N m, a bias-free torque residual of smaller norm is noise: no contact"
+    read_only: true
+    validation:
+      gt_eq<>: [0.0]
+  regularization:
+    type: double
+    default_value: 1.0e-3
+    description: "rho of the NNLS, (N m / N)^2: the weight of ||f||^2 against the torque residual (N m)^2, which picks the smaller forces where candidates explain the torque alike"
+    read_only: true
+    validation:
+      gt_eq<>: [0.0]
+  cone_angle:
+    type: double
+    default_value: 0.5
+    description: "rad, the force of a candidate may tilt this far from the model's normal (a band or cabinet displaced by its pose error); 0: the model's normal only"
+    read_only: true
+    validation:
+      bounds<>: [0.0, 1.2]
+  tare_states:
+    type: int
+    default_value: 300
+    description: "joint states averaged at start (robot at rest, nothing within reach) for the torque bias"
+    read_only: true
+    validation:
+      bounds<>: [1, 100000]
+  bias_time_constant:
+    type: double
+    default_value: 5.0
+    description: "s, time constant of the bias tracking while no candidate exists (free space)"
+    read_only: true
+    validation:
+      gt<>: [0.0]
+  torque_timeout:
+    type: double
+    default_value: 0.05
+    description: "s, external torques older than this (joint-state time) are stale: nothing is published"
+    read_only: true
+    validation:
+      gt<>: [0.0]
