@@ -59,6 +59,8 @@ class BandModel:
         self.e_s = axis / self.L0
         up = np.asarray(up, float)
         h = up - (up @ self.e_s) * self.e_s
+        if np.linalg.norm(h) < 1e-6:  # a band along "up" (vertical): "up" of its plane is x
+            h = np.array([1.0, 0.0, 0.0]) - self.e_s[0] * self.e_s
         self.e_h = h / np.linalg.norm(h)
         self.e_n = np.cross(self.e_s, self.e_h)  # normal of the rest plane
 

@@ -10,10 +10,12 @@ and the normal force f_i).
      of the robot's surface points, ``RobotSurface``, to the box), that point and the box's
      outward normal there;
    * each band's model (``contact_aware_common.band_model``: the shortest path from anchor to
-     anchor over the robot's surface, paper Sec. IV) at q, on the side the robot met the band
-     from (the side is kept while the robot is through the band's rest plane, as a band cannot
-     pass through the arm); its contacts merged per link: the mean point and the normalised sum
-     of the normals (the direction the band pulls the link).
+     anchor over the robot's surface, paper Sec. IV) at q: one candidate per link with a point
+     through the band's rest plane near the modelled path, with the model's contact normal.
+     The band keeps the side it took at first contact while the robot is through its rest
+     plane (a band cannot pass through the arm); which side that is, the geometry does not
+     say, so until the torques tell (one side's candidates carry the force) both sides'
+     candidates are offered.
    Candidates are refreshed every ``refresh_states`` states; in between, their points move with
    their links (kept in link coordinates) and their Jacobians are taken at the current q.
 2. **Forces from the torque residual.** With the bias removed, the normal forces of the
@@ -47,12 +49,16 @@ from contact_aware_common.robot_model import RobotModel
 from contact_aware_common.robot_surface import RobotSurface
 
 
+UNDECIDED = -1  # a band the robot is through, whose side the torques have not told yet
+
+
 @dataclass
 class Candidate:
     link: str
     object: str
     local: np.ndarray    # point in the link's frame
     normal: np.ndarray   # unit, world: the direction of the force on the robot
+    side: int = 0        # band candidates: the band model's side (ABOVE or BELOW)
 
 
 @dataclass
@@ -97,7 +103,7 @@ class ContactLocalizer:
         self.tare_states = int(tare_states)
         self.bias_gain = min(1.0, float(period) / float(bias_time_constant))
         T = scene.cabinet_transform(with_error=False)  # the nominal cabinet: the real pose is unknown
-        self.boxes = [(b.name, T[:3, :3], T[:3, :3] @ b.pos + T[:3, 3], 0.5 * np.asarray(b.size, float))
+        self.boxes = [(f"cabinet/{b.name}", T[:3, :3], T[:3, :3] @ b.pos + T[:3, 3], 0.5 * np.asarray(b.size, float))
                       for b in scene.boxes]
         self.bands = []
         for b in scene.bands:
@@ -151,13 +157,34 @@ class ContactLocalizer:
             if not np.any(through):
                 self.band_side[name] = None
                 continue
-            if self.band_side[name] is None:  # the side the robot met the band from
-                h = rel[through] @ bm.e_h
-                self.band_side[name] = ABOVE if np.median(h) > 0 else BELOW
-            st = bm.evaluate(P, self.surface.point_link, self.surface.link_names, self.band_side[name],
-                             robot_side=robot_side)
-            out += self._near_path(name, st.path, P, through)
+            ev = lambda side: bm.evaluate(P, self.surface.point_link, self.surface.link_names,  # noqa: E731
+                                          side, robot_side=robot_side)
+            # Until the torques have told the side (``_decide_sides``), both sides' candidates
+            # are offered: which way a band slides at first contact is not in the geometry.
+            sides = (ABOVE, BELOW) if self.band_side[name] in (None, UNDECIDED) else (self.band_side[name],)
+            if self.band_side[name] is None:
+                self.band_side[name] = UNDECIDED
+            for side in sides:
+                st = ev(side)
+                for c in self._near_path(name, st.path, P, through):
+                    c.side = side
+                    out.append(c)
         return out
+
+    def _decide_sides(self, forces):
+        """A band still undecided takes the side whose candidates carry at least
+        ``2 force_threshold`` and twice the other side's force."""
+        for name, side in self.band_side.items():
+            if side != UNDECIDED:
+                continue
+            f = {ABOVE: 0.0, BELOW: 0.0}
+            for c, fc in zip(self.candidates, forces):
+                if c.object == name and c.side in f:
+                    f[c.side] += fc
+            best, other = (ABOVE, BELOW) if f[ABOVE] >= f[BELOW] else (BELOW, ABOVE)
+            if f[best] >= 2 * self.force_threshold and f[best] >= 2 * f[other]:
+                self.band_side[name] = best
+                self.candidates = [c for c in self.candidates if c.object != name or c.side == best]
 
     def _near_path(self, name, path, P, through) -> list[Candidate]:
         """One candidate per link that has a point through the band's rest plane within
@@ -218,13 +245,15 @@ class ContactLocalizer:
         m = A.shape[1]
         f, _ = nnls(np.vstack([A, np.sqrt(self.rho) * np.eye(m)]), np.r_[r, np.zeros(m)])
         self.residual_norm = float(np.linalg.norm(A @ f - r))
-        out, k = [], 0
+        out, k, norms = [], 0, []
         for c, p, d in zip(self.candidates, pts, D):
             F = f[k:k + len(d)] @ d   # the resultant force on the link
             k += len(d)
             fn = float(np.linalg.norm(F))
+            norms.append(fn)
             if fn >= self.force_threshold:
                 out.append(LocalizedContact(c.link, c.object, p, F / fn, fn))
+        self._decide_sides(norms)
         return out
 
 

@@ -80,10 +80,10 @@ def test_band_push_force_matches_stretched_band_and_external_torques():
     assert np.linalg.norm(f_sim - f_model) < 0.2 * np.linalg.norm(f_model)
     # External joint torques = Ju^T f of the ground-truth contacts.
     tau_model = sum(sim.link_jacobian(c.link, c.position).T @ (c.normal * c.force) for c in contacts)
-    tau_ext = sim.external_torques()
+    tau_ext = sim.tau_ext_true  # the physics; the driver's model of it: test_external_torques_*
     assert np.linalg.norm(tau_ext - tau_model) < 0.1 * np.linalg.norm(tau_ext)
     # The wrench estimate is consistent with the torques it comes from.
-    w = sim.external_wrench()
+    w = sim.external_wrench(tau_ext)
     assert np.linalg.norm(sim.ee_jacobian().T @ w - tau_ext) < 0.1 * np.linalg.norm(tau_ext) + 1e-6
 
 
@@ -226,3 +226,42 @@ def test_instability_is_a_fault_that_stops_the_arm():
     assert sim.rejected_commands == rejected + 1
     np.testing.assert_array_equal(sim.q, q_stop)
     assert sim.time == pytest.approx(t + 0.010)
+
+
+def test_external_torques_have_the_robot_files_bias_noise_and_filter_lag():
+    """tau_ext_hat_filtered as the driver reports it: bias + first-order low-pass of (truth +
+    white noise), from the robot file's external_torque_sensor."""
+    robot = load_robot("panda")
+    assert np.any(robot.torque_bias != 0) and robot.torque_filter_cutoff > 0
+    # at rest, in free space: the mean is the bias, the spread the filtered noise
+    sim = FrankaSim(robot, load_scene(BAND_SWEEP), seed=3)
+    tau = []
+    for _ in range(3000):
+        sim.step()
+        tau.append(sim.external_torques())
+    tau = np.array(tau[500:])
+    np.testing.assert_allclose(tau.mean(axis=0), robot.torque_bias, atol=0.02)
+    a = 1 - np.exp(-2 * np.pi * robot.torque_filter_cutoff * 1e-3)
+    expected_std = robot.torque_noise_std * np.sqrt(a / (2 - a))  # white noise through y += a (x - y)
+    np.testing.assert_allclose(tau.std(axis=0), expected_std, rtol=0.25)
+    # a contact: the reported torque lags the truth by the filter (exactly, without noise)
+    sim = FrankaSim(robot, load_scene(BAND_SWEEP), torque_noise_std=0.0)
+    a_q = robot.home.copy()
+    b_q = a_q.copy()
+    b_q[0] = 0.8
+    y = sim.external_torques() - robot.torque_bias
+    worst, lag_seen = 0.0, 0.0
+    for k in range(2500):
+        sim.set_command(a_q + (b_q - a_q) * min(1.0, k / 1500))
+        sim.step()
+        y = y + a * (sim.tau_ext_true - y)
+        worst = max(worst, float(np.abs(sim.external_torques() - robot.torque_bias - y).max()))
+        lag_seen = max(lag_seen, float(np.abs(sim.external_torques() - robot.torque_bias - sim.tau_ext_true).max()))
+    assert np.abs(sim.tau_ext_true).max() > 1.0  # the band was pushed
+    assert worst < 1e-9
+    assert lag_seen > 0.05  # the filter is not a pass-through
+    # the ideal sensor on request
+    ideal = FrankaSim(robot, load_scene(BAND_SWEEP), torque_bias=np.zeros(7), torque_noise_std=0.0,
+                      torque_filter_cutoff=0.0)
+    ideal.step(10)
+    np.testing.assert_array_equal(ideal.external_torques(), ideal.tau_ext_true)
