@@ -76,7 +76,7 @@ def test_install_space_has_every_executable_the_index_the_config_and_the_schemas
             f = install / pkg / "lib" / pkg / exe
             assert f.exists() and os.access(f, os.X_OK), f
             assert f.read_text().startswith("#!/usr/bin/env python3"), f  # the sourced environment's python
-    assert _executables("contact_aware_control") == ["controller", "stiffness_estimator"]
+    assert _executables("contact_aware_control") == ["controller", "stiffness_estimator", "contact_localizer"]
     share = install / "contact_aware_common" / "share" / "contact_aware_common" / "config"
     for f in ("robots/panda.yaml", "robots/fr3.yaml", "scenes/stowing.yaml", "params/stowing.yaml"):
         assert (share / f).is_file(), f
@@ -97,3 +97,7 @@ def test_a_node_runs_from_the_install_space_with_the_config_in_share(install, tm
     exe = install / "contact_aware_control" / "lib" / "contact_aware_control" / "stiffness_estimator"
     r = _sourced(install, f"timeout -s INT 3 {exe} --ros-args -p force_source:=joint_torque; true", tmp_path, 120)
     assert "stiffness estimator for panda, forces from joint_torque" in r.stdout + r.stderr, r.stdout + r.stderr
+    # ros2 run contact_aware_control contact_localizer: the scene from the install's share
+    exe = install / "contact_aware_control" / "lib" / "contact_aware_control" / "contact_localizer"
+    r = _sourced(install, f"timeout -s INT 5 {exe}; true", tmp_path, 120)
+    assert "contact localiser for panda in scene 'stowing'" in r.stdout + r.stderr, r.stdout + r.stderr

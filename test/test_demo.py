@@ -179,3 +179,34 @@ def test_a_failed_plan_is_reported_and_nothing_moves(tmp_path):
     assert len(poses) >= 2  # lockstep: how many depends on how long the failed plan took
     assert np.linalg.norm([poses[-1].x - poses[0].x, poses[-1].y - poses[0].y, poses[-1].z - poses[0].z]) < 1e-3
     assert (tmp_path / "run" / "report" / "report.txt").is_file()
+
+
+def test_demo_with_torque_sensing_keeps_the_forces_bounded(tmp_path):
+    """``make demo DEMO_ARGS="--sensing torque"``: the contact localiser's contacts, from the
+    biased, noisy, lagging external torques, drive the loop; no ground truth reaches a node.
+    Judged from the ground truth in the bag (the trials' judge)."""
+    from contact_aware_bringup.localization import localization_figures
+    from contact_aware_bringup.trials import judge
+    from contact_aware_common.config import load_robot
+
+    run_dir = tmp_path / "run"
+    p = _demo(run_dir, "--sensing", "torque", "--no-report", "--frame-period", "0")
+    try:
+        out, _ = p.communicate(timeout=1200)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert p.returncode == 0, out[-3000:]
+    s = json.loads((run_dir / "summary.json").read_text())
+    assert s["sensing"] == "torque"
+    scene = load_scene("stowing")
+    v = judge(run_dir, scene.goal.position, s["force_limit"], load_robot(scene.robot))
+    assert v.safe and v.success, v.reasons
+    assert v.peak_force > 1.0  # the path goes through the bands
+    # the estimator's contacts are the localiser's (joint-torque source), never the simulator's
+    sources = {c.source for m in bag.messages(run_dir, topics={"/contacts/estimated"}) for c in m.message.contacts}
+    assert sources == {2}, sources
+    figs = localization_figures(run_dir)
+    assert figs["truth_samples"] > 100 and figs["right_link_share"] > 0.0, figs
+    assert "contact_localizer] summary" in out or "localizer: summary" in out, out[-2000:]

@@ -1,7 +1,7 @@
 """Randomized stowing trials: is every contact force below f_max when the world varies?
 
     python -m contact_aware_bringup.trials [--n 50] [--seed 1] [--law qp|plain|both]
-        [--out runs/trials-<date-time>] [--only 0,3,7] [--timeout 420]
+        [--out runs/trials-<date-time>] [--only 0,3,7] [--timeout 420] [--sensing skin|torque]
 
 Samples ``n`` variants of the stowing scene with ``--seed`` (the same seed gives the same
 variants) and runs each through the same pipeline as the demo (``contact_aware_bringup.demo``:
@@ -204,8 +204,10 @@ def judge(bag_path, goal_position, force_limit: float, robot) -> Verdict:
 
 
 # ----------------------------------------------------------------------------- running
-def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, extra_args=()) -> dict:
-    """One demo run of a variant; returns the row of the table (verdict, nodes' reports, time)."""
+def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, extra_args=(),
+                sensing: str = "skin") -> dict:
+    """One demo run of a variant; returns the row of the table (verdict, nodes' reports, time).
+    ``sensing``: the demo's (skin: the simulator's contacts; torque: the contact localiser)."""
     run_dir = out / f"{law}_{v.index:03d}"
     run_dir.mkdir(parents=True, exist_ok=True)
     scene_file = run_dir / "scene.yaml"
@@ -213,7 +215,8 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
     scene = load_scene(str(scene_file))  # a sampled variant must be a valid scene
     cmd = [sys.executable, "-m", "contact_aware_bringup.demo", "--scene", str(scene_file),
            "--run-dir", str(run_dir), "--plan-mode", v.plan_mode, "--force-limit", str(v.force_limit),
-           "--seed", str(v.planner_seed), "--law", law, "--no-report", "--frame-period", "0", *extra_args]
+           "--seed", str(v.planner_seed), "--law", law, "--no-report", "--frame-period", "0",
+           "--sensing", sensing, *extra_args]
     t0 = time.monotonic()
     with open(run_dir / "demo.out", "w") as log:
         p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
@@ -244,18 +247,22 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
         from .estimation import online_figures
         est = online_figures(bag)
         est.pop("per_link", None)
+    loc = {}
+    if has_bag and sensing == "torque":
+        from .localization import localization_figures
+        loc = localization_figures(bag)
     if timed_out:
         verdict.success = False
         verdict.reasons.append(f"run timed out after {timeout:.0f} s")
     plan = summary.get("plan", {})
     ex = summary.get("execution", {})
     return {
-        "index": v.index, "law": law, "variant": asdict(v), "label": v.label(),
+        "index": v.index, "law": law, "sensing": sensing, "variant": asdict(v), "label": v.label(),
         "plan": plan.get("message", summary.get("error", "none")), "plan_code": plan.get("error_code"),
         "plan_mode": plan.get("mode", "-"), "planning_time": plan.get("planning_time"),
         "execution": ex.get("message", "none"), "execution_code": ex.get("error_code"),
         "reported_success": bool(summary.get("success", False)),
-        "verdict": asdict(verdict), "estimation": est, "wall_time": wall, "exit_code": p.returncode, "run_dir": str(run_dir),
+        "verdict": asdict(verdict), "estimation": est, "localization": loc, "wall_time": wall, "exit_code": p.returncode, "run_dir": str(run_dir),
     }
 
 
@@ -280,7 +287,15 @@ def totals(rows) -> dict:
             "unsafe": n - safe, "planned": planned, "reported_success_but_failed": lies,
             "median_peak_ratio": float(np.nanmedian([r["verdict"]["peak_ratio"] for r in rows])),
             "median_wall_time": float(np.median([r["wall_time"] for r in rows])),
-            **_estimation_totals(rows)}
+            **_estimation_totals(rows), **_localization_totals(rows)}
+
+
+def _localization_totals(rows) -> dict:
+    """The localiser's figures pooled over the runs with torque sensing, named ``localizer_*``."""
+    from .localization import pooled
+
+    tot = pooled([r.get("localization", {}) for r in rows])
+    return {f"localizer_{k}": v for k, v in tot.items() if k != "runs"}
 
 
 def _estimation_totals(rows) -> dict:
@@ -304,7 +319,9 @@ def _row_line(r) -> str:
             f"plan {r['plan_mode']:5s} {str(r['plan'])[:22]:22s} exec {str(r['execution'])[:28]:28s} "
             f"{r['wall_time']:5.0f} s"
             + (f" est x2 {100 * e['within2']:3.0f} % med {e['median_ratio']:.2f}" if (e := r.get("estimation", {}))
-               and "within2" in e else ""))
+               and "within2" in e else "")
+            + (f" loc link {100 * lo['right_link_share']:3.0f} % ferr {lo['median_force_error']:.1f} N"
+               if (lo := r.get("localization", {})) and lo.get("truth_samples") else ""))
 
 
 def _fmt(x) -> str:
@@ -323,7 +340,8 @@ def write_outputs(rows, out: Path, args) -> dict:
                     "execution", "reported_success", "wall_time", "k_bands", "rest_fraction", "band_height",
                     "pose_error_x", "pose_error_y", "pose_error_yaw", "goal_dx", "goal_dy", "goal_dz",
                     "force_limit", "requested_mode", "planner_seed", "estimate_within2",
-                    "estimate_median_ratio", "estimate_coverage", "estimate_stiff_end_safe", "time_at_bound"])
+                    "estimate_median_ratio", "estimate_coverage", "estimate_stiff_end_safe", "time_at_bound",
+                    "sensing", "localizer_right_link", "localizer_force_error"])
         for r in rows:
             v, var = r["verdict"], r["variant"]
             w.writerow([r["index"], r["law"], outcome(r), v["safe"], v["success"], f"{v['peak_force']:.3f}",
@@ -336,7 +354,9 @@ def write_outputs(rows, out: Path, args) -> dict:
                         *[f"{x:.4f}" for x in var["pose_error"]], *[f"{x:.4f}" for x in var["goal_offset"]],
                         var["force_limit"], var["plan_mode"], var["planner_seed"],
                         *[_fmt(r.get("estimation", {}).get(k)) for k in
-                          ("within2", "median_ratio", "coverage", "stiff_end_safe", "time_at_bound")]])
+                          ("within2", "median_ratio", "coverage", "stiff_end_safe", "time_at_bound")],
+                        r.get("sensing", "skin"),
+                        *[_fmt(r.get("localization", {}).get(k)) for k in ("right_link_share", "median_force_error")]])
     plot(rows, out / "trials.png")
     return tot
 
@@ -384,6 +404,9 @@ def main(argv=None):
     ap.add_argument("--demo-seeds", type=int, default=0,
                     help="instead of sampled variants: the demo's own scene and defaults for planner seeds "
                          "0..N-1")
+    ap.add_argument("--sensing", default="skin", choices=["skin", "torque"],
+                    help="skin: the simulator's contacts as a perfect tactile skin; torque: the contact localiser "
+                         "(no ground truth in the loop; the localiser's figures are added per run)")
     ap.add_argument("--ranges", action="store_true", help="print the sampling ranges and exit")
     a = ap.parse_args(argv)
     if a.ranges:
@@ -413,7 +436,8 @@ def main(argv=None):
     out = Path(a.out) if a.out else Path("runs") / datetime.now().strftime("trials-%Y%m%d-%H%M%S")
     out.mkdir(parents=True, exist_ok=True)
     laws = ["qp", "plain"] if a.law == "both" else [a.law]
-    print(f"[trials] {len(variants)} variants of scene {base_scene.name} (seed {a.seed}), law {', '.join(laws)}; "
+    print(f"[trials] {len(variants)} variants of scene {base_scene.name} (seed {a.seed}), law {', '.join(laws)}, "
+          f"sensing {a.sensing}; "
           f"output {out}", flush=True)
     rows = []
     t0 = time.monotonic()
@@ -421,7 +445,7 @@ def main(argv=None):
         for v in variants:
             for law in laws:
                 print(f"[trials] {v.index:3d} {law}: {v.label()}", flush=True)
-                r = run_variant(v, base, out, law, a.timeout)
+                r = run_variant(v, base, out, law, a.timeout, sensing=a.sensing)
                 rows.append(r)
                 print("[trials] " + _row_line(r), flush=True)
                 if r["verdict"]["reasons"]:
@@ -439,7 +463,10 @@ def main(argv=None):
         print(f"[trials] totals {law}: {t['runs']} runs, safe {t['safe']} ({100 * t['safe_share']:.0f} %), "
               f"success {t['success']} ({100 * t['success_share']:.0f} %), planned {t['planned']}, "
               f"reported success but failed {t['reported_success_but_failed']}, median peak/f_max "
-              f"{t['median_peak_ratio']:.2f}, median wall {t['median_wall_time']:.0f} s")
+              f"{t['median_peak_ratio']:.2f}, median wall {t['median_wall_time']:.0f} s"
+              + (f", localiser right link {100 * t['localizer_right_link_share']:.0f} % of {t['localizer_truth_samples']} "
+                 f"samples, median force error {t['localizer_median_force_error']:.1f} N"
+                 if "localizer_right_link_share" in t else ""))
     print(f"[trials] {out / 'trials.json'}, {out / 'trials.csv'}, {out / 'trials.png'}; "
           f"total wall time {time.monotonic() - t0:.0f} s", flush=True)
     return 0

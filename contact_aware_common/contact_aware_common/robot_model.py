@@ -64,8 +64,9 @@ class RobotModel:
         fid = self.frame_id(link)
         J = pin.getFrameJacobian(self.model, self.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         r = np.asarray(point, float) - self.data.oMf[fid].translation
-        # v_p = v_o + w x r  =>  J_p = J_v - [r]x J_w
-        return J[:3] + np.cross(J[3:].T, r).T
+        # v_p = v_o + w x r  =>  J_p = J_v - [r]x J_w  (the skew matrix: np.cross is slow on 3-vectors)
+        rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        return J[:3] - rx @ J[3:]
 
     def reduced_jacobian(self, link: str, point, normal) -> np.ndarray:
         """Ju = n^T J(q, p): 1 x n row."""

@@ -9,6 +9,7 @@ from contact_aware_common.config import ConfigError, load_params_file
 SCHEMAS = {  # node name -> (package, schema)
     "contact_aware_controller": ("contact_aware_control", "controller"),
     "stiffness_estimator": ("contact_aware_control", "estimator"),
+    "contact_localizer": ("contact_aware_control", "localizer"),
     "contact_aware_planner": ("contact_aware_planning", "planner"),
     "franka_sim_bridge": ("franka_sim_bridge", "sim_bridge"),
 }

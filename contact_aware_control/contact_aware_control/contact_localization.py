@@ -16,8 +16,10 @@ and the normal force f_i).
      plane (a band cannot pass through the arm); which side that is, the geometry does not
      say, so until the torques tell (one side's candidates carry the force) both sides'
      candidates are offered.
-   Candidates are refreshed every ``refresh_states`` states; in between, their points move with
-   their links (kept in link coordinates) and their Jacobians are taken at the current q.
+   Candidates are refreshed every ``refresh_states`` states (0: by the caller, with
+   ``candidates_at`` and ``use_candidates``, e.g. in a thread of its own); in between, their
+   points move with their links (kept in link coordinates) and their Jacobians are taken at the
+   current q.
 2. **Forces from the torque residual.** With the bias removed, the normal forces of the
    candidates solve the regularised non-negative least squares
 
@@ -59,6 +61,7 @@ class Candidate:
     local: np.ndarray    # point in the link's frame
     normal: np.ndarray   # unit, world: the direction of the force on the robot
     side: int = 0        # band candidates: the band model's side (ABOVE or BELOW)
+    directions: np.ndarray | None = None  # the cone around the normal (``_cone``), set at refresh
 
 
 @dataclass
@@ -116,6 +119,7 @@ class ContactLocalizer:
         self._tare_sum, self._tare_count = np.zeros(robot.n), 0
         self.candidates: list[Candidate] = []
         self._states = 0
+        self.refreshes = 0
         self.residual_norm = 0.0
 
     # ---------------------------------------------------------------- bias
@@ -123,18 +127,18 @@ class ContactLocalizer:
     def tared(self) -> bool:
         return self._tare_count >= self.tare_states
 
-    def _track_bias(self, tau):
+    def _track_bias(self, tau, near_something: bool):
         if not self.tared:
             self._tare_sum += tau
             self._tare_count += 1
             self.bias = self._tare_sum / self._tare_count
-        elif not self.candidates:
+        elif not near_something:
             self.bias += self.bias_gain * (tau - self.bias)
 
     # ---------------------------------------------------------------- candidates
-    def _cabinet_candidates(self, P) -> list[Candidate]:
+    def _cabinet_candidates(self, P, S: RobotSurface) -> list[Candidate]:
         out = []
-        L = self.surface.point_link
+        L = S.point_link
         for name, R, c, half in self.boxes:
             sd, n_box = box_signed_distance((P - c) @ R, half)
             near = np.nonzero(sd < self.candidate_distance)[0]
@@ -143,11 +147,11 @@ class ContactLocalizer:
             for li in np.unique(L[near]):
                 on = near[L[near] == li]
                 k = on[np.argmin(sd[on])]
-                link = self.surface.link_names[li]
-                out.append(Candidate(link, name, self.surface.to_local(link, P[k]), R @ n_box[k]))
+                link = S.link_names[li]
+                out.append(Candidate(link, name, S.to_local(link, P[k]), R @ n_box[k]))
         return out
 
-    def _band_candidates(self, P) -> list[Candidate]:
+    def _band_candidates(self, P, S: RobotSurface) -> list[Candidate]:
         out = []
         for name, bm, robot_side in self.bands:
             cross = bm.crossing_side(P) * robot_side
@@ -157,7 +161,7 @@ class ContactLocalizer:
             if not np.any(through):
                 self.band_side[name] = None
                 continue
-            ev = lambda side: bm.evaluate(P, self.surface.point_link, self.surface.link_names,  # noqa: E731
+            ev = lambda side: bm.evaluate(P, S.point_link, S.link_names,  # noqa: E731
                                           side, robot_side=robot_side)
             # Until the torques have told the side (``_decide_sides``), both sides' candidates
             # are offered: which way a band slides at first contact is not in the geometry.
@@ -166,19 +170,19 @@ class ContactLocalizer:
                 self.band_side[name] = UNDECIDED
             for side in sides:
                 st = ev(side)
-                for c in self._near_path(name, st.path, P, through):
+                for c in self._near_path(name, st.path, P, through, S):
                     c.side = side
                     out.append(c)
         return out
 
-    def _decide_sides(self, forces):
+    def _decide_sides(self, cands, forces):
         """A band still undecided takes the side whose candidates carry at least
         ``2 force_threshold`` and twice the other side's force."""
         for name, side in self.band_side.items():
             if side != UNDECIDED:
                 continue
             f = {ABOVE: 0.0, BELOW: 0.0}
-            for c, fc in zip(self.candidates, forces):
+            for c, fc in zip(cands, forces):
                 if c.object == name and c.side in f:
                     f[c.side] += fc
             best, other = (ABOVE, BELOW) if f[ABOVE] >= f[BELOW] else (BELOW, ABOVE)
@@ -186,7 +190,7 @@ class ContactLocalizer:
                 self.band_side[name] = best
                 self.candidates = [c for c in self.candidates if c.object != name or c.side == best]
 
-    def _near_path(self, name, path, P, through) -> list[Candidate]:
+    def _near_path(self, name, path, P, through, S: RobotSurface) -> list[Candidate]:
         """One candidate per link that has a point through the band's rest plane within
         ``candidate_distance`` of the modelled band (the path from anchor to anchor): the real
         band lies within the cabinet's pose error of the model, so the links near the model's
@@ -205,19 +209,34 @@ class ContactLocalizer:
         X = P[idx]
         t = np.clip(np.einsum("nsk,sk->ns", X[:, None, :] - a[None], ab) / np.einsum("sk,sk->s", ab, ab), 0, 1)
         dmin = np.linalg.norm(X[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=2).min(axis=1)
-        L = self.surface.point_link[idx]
+        L = S.point_link[idx]
         out = []
         for li in np.unique(L[dmin < self.candidate_distance]):
             on = np.nonzero((L == li) & (dmin < self.candidate_distance))[0]
             p = X[on[np.argmin(dmin[on])]]
             n = nv[np.argmin(np.linalg.norm(V - p, axis=1))]
-            link = self.surface.link_names[li]
-            out.append(Candidate(link, name, self.surface.to_local(link, p), n.copy()))
+            link = S.link_names[li]
+            out.append(Candidate(link, name, S.to_local(link, p), n.copy()))
         return out
 
+    def candidates_at(self, q, surface: RobotSurface | None = None) -> list[Candidate]:
+        """The candidates at q, computed with ``surface`` (its own kinematics: another thread
+        may compute them while ``update`` runs; default: the localiser's own)."""
+        S = surface or self.surface
+        P = S.points(q)
+        out = self._cabinet_candidates(P, S) + self._band_candidates(P, S)
+        for c in out:
+            c.directions = _cone(c.normal, self.cone_angle)
+        return out
+
+    def use_candidates(self, candidates: list[Candidate]):
+        """Swap in a candidate set (of a band whose side is decided, that side's only)."""
+        self.refreshes += 1
+        self.candidates = [c for c in candidates if self.band_side.get(c.object, UNDECIDED) in (UNDECIDED, None)
+                           or c.side == self.band_side[c.object]]
+
     def refresh_candidates(self, q):
-        P = self.surface.points(q)
-        self.candidates = self._cabinet_candidates(P) + self._band_candidates(P)
+        self.use_candidates(self.candidates_at(q))
 
     # ---------------------------------------------------------------- one state
     def update(self, q, tau_ext) -> list[LocalizedContact]:
@@ -228,32 +247,33 @@ class ContactLocalizer:
             raise ValueError(f"q and tau_ext must have {self.robot.n} entries")
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(tau))):
             raise ValueError("non-finite joint state or torque")
-        if self._states % self.refresh_states == 0:
+        if self.refresh_states > 0 and self._states % self.refresh_states == 0:
             self.refresh_candidates(q)
-        else:
+        else:  # between refreshes, or refreshed by the caller (refresh_states 0)
             self.model.update(q)
         self._states += 1
-        self._track_bias(tau)
+        cands = self.candidates  # one set for this state (another thread may swap in the next)
+        self._track_bias(tau, bool(cands))
         r = tau - self.bias
         self.residual_norm = float(np.linalg.norm(r))
-        if not self.tared or not self.candidates or self.residual_norm < self.detection_torque:
+        if not self.tared or not cands or self.residual_norm < self.detection_torque:
             return []
-        pts = [self.surface.to_world(c.link, c.local) for c in self.candidates]
-        D = [_cone(c.normal, self.cone_angle) for c in self.candidates]       # directions per candidate
-        cols = [d @ self.model.point_jacobian(c.link, p) for c, p, d in zip(self.candidates, pts, D)]
+        pts = [self.surface.to_world(c.link, c.local) for c in cands]
+        cols = [c.directions @ self.model.point_jacobian(c.link, p) for c, p in zip(cands, pts)]
         A = np.vstack(cols).T                                                 # n x (5 m)
         m = A.shape[1]
         f, _ = nnls(np.vstack([A, np.sqrt(self.rho) * np.eye(m)]), np.r_[r, np.zeros(m)])
         self.residual_norm = float(np.linalg.norm(A @ f - r))
         out, k, norms = [], 0, []
-        for c, p, d in zip(self.candidates, pts, D):
+        for c, p in zip(cands, pts):
+            d = c.directions
             F = f[k:k + len(d)] @ d   # the resultant force on the link
             k += len(d)
             fn = float(np.linalg.norm(F))
             norms.append(fn)
             if fn >= self.force_threshold:
                 out.append(LocalizedContact(c.link, c.object, p, F / fn, fn))
-        self._decide_sides(norms)
+        self._decide_sides(cands, norms)
         return out
 
 

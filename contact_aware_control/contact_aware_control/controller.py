@@ -228,6 +228,11 @@ class ControllerCore:
         res = self.law.command(q, self.q_cmd, self.aim(t, q_ref), terms, f_bound)
         self._pred = ({k: float(f) for k, f in zip(keys, res.f_pred)} if len(res.f_pred) == len(keys) else {})
         q_next = res.q_cmd
+        if res.status != 0:
+            # the law failed (QP not solved): hold at the measured state, not at the last
+            # command, which in a contact can lie ahead of the arm and keep pushing through the
+            # impedance Kq (q_cmd - q) (a torque-sensing run pushed a wall at 208 N so)
+            q_next = np.clip(q, self.robot.q_min, self.robot.q_max)
         # last line of defence: limits and step bound, whatever the law returned
         if not np.all(np.isfinite(q_next)):
             q_next = self.q_cmd.copy()

@@ -14,7 +14,9 @@ with the compute time per state.
 """
 from __future__ import annotations
 
+import multiprocessing
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -32,9 +34,71 @@ from contact_aware_common import parameters  # noqa: E402
 from contact_aware_common import ros_interface as ri  # noqa: E402
 from contact_aware_common.config import ConfigError, load_robot, load_scene  # noqa: E402
 
-from .contact_localization import ContactLocalizer  # noqa: E402
+from .contact_localization import UNDECIDED, ContactLocalizer  # noqa: E402
 
 SCHEMA = Path(__file__).resolve().parent / "params" / "localizer.yaml"
+
+
+class CandidateLink:
+    """The candidates computed in a child process (``_serve_candidates``): ``request(q)`` hands
+    the latest joint state to a sender thread (it never waits), which sends it with the bands'
+    sides when the child is free and swaps the answer into the localiser
+    (``ContactLocalizer.use_candidates``). A thread blocked in the pipe's read holds no GIL, so
+    the state callback never waits for the geometry."""
+
+    def __init__(self, core: ContactLocalizer, robot: str, scene: str, options: dict):
+        ctx = multiprocessing.get_context("spawn")  # a fresh interpreter: no rclpy state inherited
+        self.core = core
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_serve_candidates, args=(child, robot, scene, options),
+                                name="contact_localizer_candidates", daemon=True)
+        self.proc.start()
+        child.close()
+        self._q = None
+        self._wake = threading.Event()
+        self._closed = threading.Event()
+        self.thread = threading.Thread(target=self._run, name="candidates", daemon=True)
+        self.thread.start()
+
+    def request(self, q):
+        self._q = q
+        self._wake.set()
+
+    def _run(self):
+        while not self._closed.is_set():
+            if not self._wake.wait(0.1):
+                continue
+            self._wake.clear()
+            try:
+                self.conn.send((self._q, dict(self.core.band_side)))
+                candidates, sides = self.conn.recv()
+            except (EOFError, OSError):
+                return  # the child is gone: the candidates stay as they are
+            for name, side in sides.items():  # a side the torques decided meanwhile stays
+                if self.core.band_side.get(name) in (None, UNDECIDED) or side is None:
+                    self.core.band_side[name] = side
+            self.core.use_candidates(candidates)
+
+    def close(self):
+        self._closed.set()
+        self.conn.close()
+        self.proc.join(timeout=2.0)
+        if self.proc.is_alive():
+            self.proc.terminate()
+
+
+def _serve_candidates(conn, robot: str, scene: str, options: dict):
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops it by closing the pipe
+    loc = ContactLocalizer(load_robot(robot), load_scene(scene), **options)
+    while True:
+        try:
+            q, sides = conn.recv()
+        except (EOFError, OSError):
+            return
+        loc.band_side.update(sides)
+        conn.send((loc.candidates_at(q), dict(loc.band_side)))
 
 
 def joint_efforts(msg, joint_names) -> np.ndarray | None:
@@ -70,13 +134,20 @@ class LocalizerNode(Node):
         self.bad_messages = self.stale = self.published = 0
         self.compute: list[float] = []
         self._tared_logged = False
+        # refresh_states 0: the candidates (band model, box distances: milliseconds, much of it
+        # in C calls that hold the GIL) are computed in a child process from the latest state
+        # (``CandidateLink``); the state callback only solves the NNLS.
+        self._link = None
+        if v.refresh_states == 0:
+            self._link = CandidateLink(self.core, v.robot, v.scene, dict(
+                candidate_distance=v.candidate_distance, cone_angle=v.cone_angle))
         self.pub = self.create_publisher(ContactArray, ri.CONTACTS_MEASURED, ri.STATE_PUB_QOS)
         self.create_subscription(JointState, ri.EXTERNAL_TORQUES, self._on_tau, ri.STATE_SUB_QOS)
         self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS)
         self.get_logger().info(
             f"contact localiser for {self.robot.name} in scene '{scene.name}': {len(scene.boxes)} boxes, "
             f"{len(scene.bands)} bands, {len(self.core.surface)} surface points; taring over "
-            f"{v.tare_states} states")
+            f"{v.tare_states} states; candidates {'in a child process' if self._link else f'every {v.refresh_states} states'}")
 
     def _on_tau(self, msg):
         tau = joint_efforts(msg, self.robot.joint_names)
@@ -98,6 +169,8 @@ class LocalizerNode(Node):
             self.get_logger().warning("no recent external joint torques: publishing no contacts",
                                       throttle_duration_sec=1.0)
             return
+        if self._link is not None:
+            self._link.request(q)
         t0 = time.perf_counter()
         try:
             contacts = self.core.update(q, self.tau)
@@ -121,15 +194,21 @@ class LocalizerNode(Node):
         self.pub.publish(out)
         self.published += 1
 
+    def stop(self):
+        if self._link is not None:
+            self._link.close()
+
     def summary(self) -> str:
         c = np.asarray(self.compute) * 1e6 if self.compute else np.zeros(1)
         return (f"{len(self.compute)} states localised, {self.published} contact arrays published, "
-                f"{self.stale} states without recent torques, {self.bad_messages} bad messages; compute per "
+                f"{self.stale} states without recent torques, {self.bad_messages} bad messages, "
+                f"{self.core.refreshes} candidate refreshes; compute per "
                 f"state p50 {np.percentile(c, 50):.0f} us p99 {np.percentile(c, 99):.0f} us max {c.max():.0f} us; "
                 f"bias {np.round(self.core.bias, 3).tolist()} N m")
 
 
 def _on_exit(node):
+    node.stop()
     print(f"[contact_localizer] summary: {node.summary()}", flush=True)
 
 

@@ -23,11 +23,11 @@ contact_localizer:
       bounds<>: [0.0, 0.2]
   refresh_states:
     type: int
-    default_value: 10
-    description: "joint states between two refreshes of the candidates (the band model and the box distances); in between they move with their links"
+    default_value: 0
+    description: "joint states between two refreshes of the candidates (the band model and the box distances), in the state callback; 0: refreshed continuously in a child process, off the per-state path; in between they move with their links"
     read_only: true
     validation:
-      bounds<>: [1, 1000]
+      bounds<>: [0, 1000]
   force_threshold:
     type: double
     default_value: 1.0
