@@ -20,7 +20,7 @@ trials: setup
 	@$(ENV) python -m contact_aware_bringup.trials $(TRIALS_ARGS)
 
 bench: setup
-	@$(ENV) python -m contact_aware_bringup.bench_simulator $(BENCH_ARGS) && python -m contact_aware_bringup.bench_controller && python -m contact_aware_planning.benchmark
+	@$(ENV) python -m contact_aware_bringup.bench_simulator $(BENCH_ARGS) && python -m contact_aware_bringup.bench_controller && python -m contact_aware_bringup.bench_localizer && python -m contact_aware_planning.benchmark
 
 clean:
 	rm -rf build .venv
