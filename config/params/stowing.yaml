@@ -12,11 +12,11 @@ stiffness_estimator:
   ros__parameters:
     force_source: measured       # sensing skin: /contacts/measured remapped to /sim/contacts;
                                  # sensing torque: the contact localiser's /contacts/measured
+    interval: 10
+    forgetting: 0.98
 contact_localizer:
   ros__parameters:
     scene: stowing               # its nominal cabinet and bands give the candidate contacts
-    interval: 10
-    forgetting: 0.98
 contact_aware_controller:
   ros__parameters:
     law: qp
