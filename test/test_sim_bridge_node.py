@@ -27,6 +27,15 @@ def stamp(m):
     return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
 
 
+def states_between(fast, slow):
+    """Median number of fast-stream states between two consecutive slow-stream messages
+    (matched by stamp)."""
+    t_fast = np.array([stamp(x) for x in fast])
+    t_slow = np.array([stamp(x) for x in slow])
+    t_slow = t_slow[(t_slow >= t_fast[0]) & (t_slow <= t_fast[-1])]
+    return float(np.median(np.diff(np.searchsorted(t_fast, t_slow))))
+
+
 def test_publishes_franka_topics_and_holds_still(probe, launch):
     js = probe.record(JointState, ri.JOINT_STATES)
     viewer = probe.record(JointState, ri.JOINT_STATES_MERGED)
@@ -49,11 +58,12 @@ def test_publishes_franka_topics_and_holds_still(probe, launch):
     np.testing.assert_allclose(m.position, HOME, atol=1e-3)
     assert len(tau[-1].effort) == 7 and not tau[-1].position
     assert contacts[-1].contacts == []  # home pose is clear of bands and cabinet
-    # /joint_states is the 30 Hz viewer copy of the 1 kHz stream (periods from the stamps)
+    # /joint_states is the 30 Hz viewer copy of the 1 kHz stream: every 33rd state (counted in
+    # states, not in wall time, which a loaded machine stretches)
     fast = np.diff([stamp(x) for x in js])
-    slow = np.diff([stamp(x) for x in viewer])
     assert fast.min() < 1.5e-3
-    assert 0.025 < np.median(slow) < 0.045
+    period = states_between(js, viewer)
+    assert 25 <= period <= 45, period
     sim.stop()
     assert "summary:" in sim.output and "real-time factor" in sim.output
 
@@ -99,7 +109,8 @@ def test_lockstep_is_bit_identical_across_runs(probe, launch):
 def test_malformed_commands_are_rejected_and_last_valid_kept(probe, launch):
     js = probe.record(JointState, ri.JOINT_STATES)
     pub = probe.node.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
-    sim = launch(SIM, {"mode": "realtime", "scene": "stowing"})
+    # commands at 20 Hz, not a 1 kHz control loop: the communication reflex is off here
+    sim = launch(SIM, {"mode": "realtime", "scene": "stowing", "communication_reflex_periods": 0})
     assert probe.wait_for(lambda: len(js) > 5 and pub.get_subscription_count() > 0, 60), sim.output
     good = HOME + np.array([0.1, 0.05, 0.0, 0.1, 0.0, 0.0, 0.1])
     for _ in range(3):
@@ -155,3 +166,35 @@ def test_physics_instability_is_a_latched_fault_and_the_arm_stops(probe, launch,
     sim.stop()
     assert len(faults) == 1
     assert "FAULT" in sim.output
+
+
+def test_communication_reflex_stops_a_tracked_arm_whose_commands_stop(probe, launch):
+    """Realtime: a constant (holding) command at 20 Hz is no fault; commands that move the
+    target and then stop make the simulator stop the arm after 20 periods, as a Franka does with
+    communication_constraints_violation, and say so once on /sim/fault."""
+    from std_msgs.msg import String
+
+    faults = probe.record(String, ri.SIM_FAULT, ri.FAULT_QOS)
+    js = probe.record(JointState, ri.JOINT_STATES, RELIABLE)
+    pub = probe.node.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
+    sim = launch(SIM, {"mode": "realtime", "scene": "stowing"})
+    assert probe.wait_for(lambda: len(js) > 5 and pub.get_subscription_count() > 0, 60), sim.output
+    for _ in range(10):  # holding: the same target as the simulator's own
+        pub.publish(Float64MultiArray(data=list(HOME)))
+        time.sleep(0.05)
+    assert not faults, faults[0].data
+    for a in (0.01, 0.02):  # two commands that move the target, then none
+        pub.publish(Float64MultiArray(data=list(HOME + a)))
+    assert probe.wait_for(lambda: len(faults) > 0, 30), sim.output
+    assert "communication_constraints_violation" in faults[0].data, faults[0].data
+    n = len(js)
+    assert probe.wait_for(lambda: len(js) > n + 50, 30), sim.output
+    later = js[n:]
+    assert all(np.abs(m.velocity).max() == 0.0 for m in later)  # stopped
+    np.testing.assert_allclose(later[-1].position, later[0].position, atol=0)
+    pub.publish(Float64MultiArray(data=list(HOME)))  # ignored after the fault
+    time.sleep(0.2)
+    np.testing.assert_allclose(js[-1].position, later[0].position, atol=0)
+    sim.stop()
+    assert len(faults) == 1
+    assert "communication reflex stops 1" in sim.output, sim.output[-1500:]

@@ -26,8 +26,16 @@ the fault (with the body that went unstable) is logged and published once on ``/
 (``std_msgs/String``, reliable, transient local), and the node keeps publishing the stopped
 state, never a NaN.
 
+The communication reflex (realtime only, ``communication_reflex_periods``, default 20): a Franka
+stops with ``communication_constraints_violation`` when its control loop misses too many
+commands in a row. Here, when that many consecutive control periods pass without a new command
+while a trajectory is being tracked (the last command moved the target: a controller that holds
+a constant target loses nothing by a late command), the arm is stopped the same way as on a
+physics fault and the fault is published on ``/sim/fault``, named as the robot names it.
+Lockstep waits for every command, so it has no such reflex.
+
 The node logs a summary on shutdown: steps, simulated time, real-time factor, late steps,
-lockstep timeouts, rejected commands, physics instabilities.
+lockstep timeouts, rejected commands, physics instabilities, reflex stops.
 """
 from __future__ import annotations
 
@@ -87,6 +95,10 @@ class SimBridgeNode(Node):
         self.lockstep_timeout = float(gp("lockstep_timeout"))
         self.wait_first = bool(gp("lockstep_wait_first_command"))
         self.duration = float(gp("duration"))
+        self.reflex_periods = int(gp("communication_reflex_periods")) if self.mode == "realtime" else 0
+        self._missed = 0  # consecutive control periods without a new command
+        self._tracking = False  # the last command moved the target
+        self.reflex_stops = 0
         self.viewer_every = max(1, int(round(rate / max(gp("viewer_rate"), 1e-3))))
         self.aux_every = max(1, int(round(rate / max(gp("aux_rate"), 1e-3))))
         self.contacts_every = max(1, int(round(rate / max(gp("contacts_rate"), 1e-3))))
@@ -158,8 +170,21 @@ class SimBridgeNode(Node):
     def _apply_pending(self):
         with self._cmd_lock:
             cmd, self._pending_cmd = self._pending_cmd, None
-        if cmd is not None:
-            self.sim.apply_command(cmd)  # validated when it arrived
+        if cmd is None:
+            self._missed += 1
+            return
+        self._missed = 0
+        self._tracking = not np.array_equal(cmd, self.sim.q_cmd)
+        self.sim.apply_command(cmd)  # validated when it arrived
+
+    def _communication_reflex(self):
+        """Realtime: stop the arm after ``reflex_periods`` periods without a command while tracking."""
+        if self.reflex_periods and self._tracking and self._missed >= self.reflex_periods and not self.sim.fault:
+            self.reflex_stops += 1
+            self.sim.reflex_stop(
+                f"communication_constraints_violation at t = {self.sim.time:.3f} s: {self._missed} "
+                f"consecutive control periods without a new command while tracking a trajectory; "
+                f"the arm is stopped")
 
     # ---------------------------------------------------------------- loop
     def _stamp(self):
@@ -300,6 +325,7 @@ class SimBridgeNode(Node):
                 self.step_periods.append(start - last_start)
             last_start = start
             self._apply_pending()
+            self._communication_reflex()
             self.sim.step()
             self.steps += 1
             self._publish()
@@ -329,6 +355,7 @@ class SimBridgeNode(Node):
             "accepted_commands": self.sim.accepted_commands,
             "rejected_commands": self.sim.rejected_commands,
             "unstable_steps": self.sim.unstable_steps,
+            "reflex_stops": self.reflex_stops,
             "substeps": self.sim.substeps,
             "fault": self.sim.fault or "",
         }
@@ -360,6 +387,8 @@ def format_summary(s: dict) -> str:
                      f"{100 * s['commands_within_1ms'] * s['states_answered']:.2f} % of states")
     parts.append(f"commands accepted {s['accepted_commands']} rejected {s['rejected_commands']}, "
                  f"physics instabilities {s['unstable_steps']} ({s['substeps']} substeps)")
+    if s["mode"] == "realtime":
+        parts.append(f"communication reflex stops {s['reflex_stops']}")
     if s["fault"]:
         parts.append(f"FAULT: {s['fault']}")
     return "; ".join(parts)

@@ -23,7 +23,8 @@ of newtons that the next step takes back; the mean over the period is the band's
 An instability (MuJoCo's "Nan, Inf or huge value in QACC" or a velocity above ``max_speed``)
 is a **fault**: like a robot's reflex, the simulator restores the last good state of the
 period, stops the arm (zero velocity), stops the physics, ignores further commands and keeps
-``fault`` (which body went unstable). Nothing non-finite is reported.
+``fault`` (which body went unstable). Nothing non-finite is reported. ``reflex_stop`` stops
+the arm the same way for a reason the caller gives (the node's communication reflex).
 """
 from __future__ import annotations
 
@@ -274,15 +275,28 @@ class FrankaSim:
         return mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, int(self.model.dof_bodyid[dof])) or "?"
 
     def _stop_on_fault(self, what: str, good):
-        """The reflex: back to the period's last good state, arm stopped, physics stopped."""
+        """The reflex on a physics instability: back to the period's last good state."""
+        self._stop_arm(good[0], good[2] + self.control_period,
+                       f"physics instability at t = {good[2]:.3f} s: {what}; the arm is stopped")
+
+    def reflex_stop(self, reason: str):
+        """Stop the arm where it is, as the robot's reflex does (for example on
+        ``communication_constraints_violation``): zero velocity, physics stopped, further
+        commands ignored, ``fault`` = ``reason``. A second stop changes nothing."""
+        if not self.fault:
+            self._stop_arm(self.data.qpos.copy(), self.data.time, reason, keep_contacts=True)
+
+    def _stop_arm(self, qpos, t, fault: str, keep_contacts: bool = False):
+        """Zero velocity at ``qpos``; the reported contacts are the stopped state's own (after a
+        reflex), or none (after an instability, whose state is not to be trusted)."""
         d = self.data
-        d.qpos[:], d.qvel[:] = good[0], 0.0
-        d.time = good[2] + self.control_period
+        d.qpos[:], d.qvel[:] = qpos, 0.0
+        d.time = t
         d.ctrl[:] = d.qpos[self.sm.qpos_adr]
         mujoco.mj_forward(self.model, d)
-        self.fault = f"physics instability at t = {good[2]:.3f} s: {what}; the arm is stopped"
-        self._contacts = {}
-        self._tau_ext = np.zeros(self.n)
+        self.fault = fault
+        self._contacts = self._contact_sums() if keep_contacts else {}
+        self._tau_ext = (d.qfrc_constraint[self.sm.dof_adr].copy() if keep_contacts else np.zeros(self.n))
 
     @property
     def unstable(self) -> bool:

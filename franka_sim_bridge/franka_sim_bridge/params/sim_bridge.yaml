@@ -43,6 +43,13 @@ franka_sim_bridge:
     default_value: true
     description: "lockstep: publish the first state again until a first command arrives"
     read_only: true
+  communication_reflex_periods:
+    type: int
+    default_value: 20
+    description: "realtime: after this many consecutive control periods without a new command, while the last command moved the target, the arm is stopped with the robot's communication_constraints_violation; 0: off"
+    read_only: true
+    validation:
+      bounds<>: [0, 100000]
   home:
     type: double_array
     default_value: []
