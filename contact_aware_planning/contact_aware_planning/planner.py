@@ -285,6 +285,9 @@ class ReachPlanner:
         planner = ContactAwareBiTRRT(si, checker, motion, mode, self.params, seed=seed, progress=progress)
         planner.setProblemDefinition(pdef)
         planner.setup()
+        # the search and the shortcutting stop at the end of the mode's budget; the timing and
+        # the stretch check (which must not be skipped) follow. Keeping a share of the budget
+        # for them cost more successes than the time it saved (README, "The planner node").
         end = time.perf_counter() + time_budget
         ptc = ob.PlannerTerminationCondition(lambda: cancelled() or time.perf_counter() > end)
         status = planner.solve(ptc)
@@ -296,7 +299,7 @@ class ReachPlanner:
             feedback(f"post-processing mode {mode}", planner.iterations, sum(len(t) for t in planner.trees),
                      math.nan, time.perf_counter() - t0)
         rng = np.random.default_rng(seed + 1)
-        path = shortcut(path, motion.check, lambda q: checker.evaluation(q).cost, rng)
+        path = shortcut(path, motion.check, lambda q: checker.evaluation(q).cost, rng, deadline=end)
         times, pos, vel = time_parameterize(path, self.robot.dq_max, self.velocity_scale)
         limits = []
         if np.any(self.impact_distance > 0):

@@ -12,6 +12,8 @@ that an impact there stays below f_max) and those of links that gain or lose a b
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 
@@ -27,11 +29,13 @@ def max_cost(qs, cost):
     return max(cost(q) for q in qs)
 
 
-def shortcut(path, motion_valid, cost, rng, iterations=60):
-    """``motion_valid(a, b) -> (ok, worst cost)``; ``cost(q)``: band deformation of a state."""
+def shortcut(path, motion_valid, cost, rng, iterations=60, deadline=None):
+    """``motion_valid(a, b) -> (ok, worst cost)``; ``cost(q)``: band deformation of a state.
+    Stops after ``iterations`` tries, or at ``deadline`` (``time.perf_counter()`` s): every
+    intermediate path is valid, so stopping early only shortens less."""
     path = [np.asarray(q, float) for q in path]
     for _ in range(iterations):
-        if len(path) < 3:
+        if len(path) < 3 or (deadline is not None and time.perf_counter() > deadline):
             break
         i, j = sorted(rng.choice(len(path), 2, replace=False))
         if j - i < 2:

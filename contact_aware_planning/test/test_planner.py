@@ -228,3 +228,22 @@ def _state(si, q):
     for i in range(len(q)):
         s[i] = float(q[i])
     return s
+
+
+def test_shortcutting_shortens_a_detour_and_stops_at_its_deadline():
+    """postprocess.shortcut: a valid shortcut of a zig-zag is taken; with its deadline passed it
+    returns the path as it was (the planner's time limit covers the shortcutting)."""
+    import time
+
+    from contact_aware_planning.postprocess import shortcut
+
+    path = [np.array([0.0, 0.0]), np.array([1.0, 1.0]), np.array([2.0, 0.0]), np.array([3.0, 1.0])]
+    always = lambda a, b: (True, 0.0)  # noqa: E731
+    flat = lambda q: 0.0  # noqa: E731
+    short = shortcut(path, always, flat, np.random.default_rng(0), iterations=50)
+    assert len(short) < len(path)
+    np.testing.assert_array_equal(short[0], path[0])
+    np.testing.assert_array_equal(short[-1], path[-1])
+    late = shortcut(path, always, flat, np.random.default_rng(0), iterations=50,
+                    deadline=time.perf_counter() - 1.0)
+    assert len(late) == len(path)
