@@ -25,6 +25,7 @@ previous tick's solution when the number of contacts did not change.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -81,6 +82,12 @@ class _Problem:
         self.l = np.full(n + 2 * m, -1e20)
         self.u = np.full(n + 2 * m, 1e20)
         self.C[:n, self.ib] = np.eye(n)
+        # flat indices of the diagonals the pieces add to (no identity matrix built per tick)
+        self.diag_a = np.arange(0, n) * (self.nx + 1)
+        self.diag_b = np.arange(n, 2 * n) * (self.nx + 1)
+        self.diag_d = np.arange(2 * n, 2 * n + m) * (self.nx + 1)
+        self.diag_s = np.arange(2 * n + m, 2 * n + 2 * m) * (self.nx + 1)
+        self.Hflat = self.H.reshape(-1)  # a view: writes go into H
 
     def reset(self):
         self.H[:] = 0.0
@@ -92,13 +99,13 @@ class _Problem:
 # ------------------------------------------------------------------------------ pieces
 def add_tracking(P: _Problem, q_cmd, q_ref):
     """Objective ||q_cmd + b - q_ref||^2: H_bb += 2 I, g_b += 2 (q_cmd - q_ref)."""
-    P.H[P.ib, P.ib] += 2.0 * np.eye(P.n)
+    P.Hflat[P.diag_b] += 2.0
     P.g[P.ib] += 2.0 * (q_cmd - q_ref)
 
 
 def add_smoothing(P: _Problem, eps):
     """Objective eps ||b||^2 (the paper's eps ||q_cmd' - q_cmd||^2)."""
-    P.H[P.ib, P.ib] += 2.0 * eps * np.eye(P.n)
+    P.Hflat[P.diag_b] += 2.0 * eps
 
 
 def add_contact_dynamics(P: _Problem, Kq, q, q_cmd, contacts):
@@ -116,9 +123,8 @@ def add_contact_dynamics(P: _Problem, Kq, q, q_cmd, contacts):
         P.A[n + i, 2 * n + i] = c.compliance
     P.b[:n] = -r0
     # tiny regularisation: a and d are determined by the equalities, keep H strictly convex
-    P.H[P.ia, P.ia] += 1e-9 * np.eye(n)
-    if m:
-        P.H[P.id, P.id] += 1e-9 * np.eye(m)
+    P.Hflat[P.diag_a] += 1e-9
+    P.Hflat[P.diag_d] += 1e-9
 
 
 def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_release, relaxed=False):
@@ -148,9 +154,8 @@ def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_rel
         P.C[srow, :] = 0.0
         P.C[srow, 2 * n + m + i] = 1.0
         P.l[srow], P.u[srow] = 0.0, (1e20 if relaxed else max(0.0, c.force - bound))
-    if m:
-        P.H[P.is_, P.is_] += 2.0 * w_slack * np.eye(m)
-        P.g[P.is_] += w_slack_linear
+    P.Hflat[P.diag_s] += 2.0 * w_slack
+    P.g[P.is_] += w_slack_linear
 
 
 def command_box(q_cmd, dq_max_tick, q_min, q_max):
@@ -226,16 +231,16 @@ class ContactAwareQP:
         and the wall time of assembly and solve (s). Any non-finite input holds."""
         t0 = time.perf_counter()
         q, q_cmd, q_ref = (np.asarray(v, float) for v in (q, q_cmd, q_ref))
-        if not (np.all(np.isfinite(q_cmd)) and np.all(np.isfinite(q)) and np.all(np.isfinite(q_ref))):
-            return self.hold(q_cmd if np.all(np.isfinite(q_cmd)) else q, "non-finite input", t0)
-        if not np.isfinite(f_max) or f_max <= 0:
+        if not (np.isfinite(q_cmd).all() and np.isfinite(q).all() and np.isfinite(q_ref).all()):
+            return self.hold(q_cmd if np.isfinite(q_cmd).all() else q, "non-finite input", t0)
+        if not math.isfinite(f_max) or f_max <= 0:
             return self.hold(q_cmd, "invalid force limit", t0)
         for c in contacts:
-            if not (np.all(np.isfinite(c.Ju)) and np.isfinite(c.force) and np.isfinite(c.compliance)
+            if not (np.isfinite(c.Ju).all() and math.isfinite(c.force) and math.isfinite(c.compliance)
                     and c.compliance >= 0):
                 return self.hold(q_cmd, "non-finite contact data", t0)
         lo, hi = command_box(q_cmd, self.dq_max_tick, self.q_min, self.q_max)
-        if np.any(lo > hi + 1e-12):
+        if (lo > hi + 1e-12).any():
             return self.hold(q_cmd, "command outside the joint limits", t0)
         m = len(contacts)
         P, qp = self._solver(m)
@@ -255,17 +260,17 @@ class ContactAwareQP:
                 qp.init(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
             qp.solve()
             x = qp.results.x
-            if qp.results.info.status == _SOLVED and np.all(np.isfinite(x)):
+            if qp.results.info.status == _SOLVED and np.isfinite(x).all():
                 break
             self._warm[m] = False
             if not m:
                 break
         else:
             return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0)
-        if qp.results.info.status != _SOLVED or not np.all(np.isfinite(x)):
+        if qp.results.info.status != _SOLVED or not np.isfinite(x).all():
             return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0)
         self._warm[m] = True
-        b = np.clip(x[P.ib], lo, hi)  # remove solver-tolerance excursions
+        b = np.minimum(np.maximum(x[P.ib], lo), hi)  # remove solver-tolerance excursions
         q_next = q_cmd + b
         f_pred = np.array([c.force for c in contacts]) + x[P.id]
         slack = float(x[P.is_].max()) if m else 0.0

@@ -43,6 +43,11 @@ MIN_COMPLIANCE = 1e-5  # m/N: "rigid" is 100 kN/m, which keeps several rigid con
 STATE_HISTORY = 50  # joint states kept by stamp (ticks) for the contact delay
 
 
+def _clip(x, lo, hi):
+    """np.clip without its Python-level dispatch (a few microseconds a call, per tick)."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
 def compliance_of(stiffness: float) -> float:
     """c = 1/Kc; unknown (nan), rigid (inf) or non-positive -> rigid (the safe start).
 
@@ -160,7 +165,7 @@ class ControllerCore:
             return q_ref
         h, s = FEEDFORWARD_WINDOW, self.trajectory_time(t)
         v = (self.trajectory(s + h) - q_ref) / h  # q_ref is the trajectory at s
-        aim = np.clip(q_ref + self.lag_time * v, self.robot.q_min, self.robot.q_max)
+        aim = _clip(q_ref + self.lag_time * v, self.robot.q_min, self.robot.q_max)
         self._lead = aim - q_ref
         return aim
 
@@ -197,7 +202,7 @@ class ControllerCore:
             self.q_hold = self.q_cmd.copy()
         if self.q_hold is None:
             self.q_hold = self.q_cmd.copy()
-        finite = bool(np.all(np.isfinite(q)))
+        finite = bool(np.isfinite(q).all())
         self._pause_clock(t, bool(hold_reason) or contacts is None or not finite)
         q_contacts = self.state_at(contacts_time) if contacts and contacts_time is not None else None
         if finite:
@@ -232,11 +237,11 @@ class ControllerCore:
             # the law failed (QP not solved): hold at the measured state, not at the last
             # command, which in a contact can lie ahead of the arm and keep pushing through the
             # impedance Kq (q_cmd - q) (a torque-sensing run pushed a wall at 208 N so)
-            q_next = np.clip(q, self.robot.q_min, self.robot.q_max)
+            q_next = _clip(q, self.robot.q_min, self.robot.q_max)
         # last line of defence: limits and step bound, whatever the law returned
-        if not np.all(np.isfinite(q_next)):
+        if not np.isfinite(q_next).all():
             q_next = self.q_cmd.copy()
-        q_next = np.clip(q_next, self.q_cmd - self.dq_max_tick, self.q_cmd + self.dq_max_tick)
-        q_next = np.clip(q_next, self.robot.q_min, self.robot.q_max)
+        q_next = _clip(q_next, self.q_cmd - self.dq_max_tick, self.q_cmd + self.dq_max_tick)
+        q_next = _clip(q_next, self.robot.q_min, self.robot.q_max)
         self.q_cmd = q_next
         return TickOutput(q_next.copy(), q_ref, res, res.status != 0, res.message if res.status else "", forces)

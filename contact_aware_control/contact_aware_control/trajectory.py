@@ -15,13 +15,14 @@ class JointTrajectory:
     def __init__(self, times, positions):
         self.times = np.asarray(times, float)
         self.positions = np.asarray(positions, float)
+        self._t_first, self._t_last = float(self.times[0]), float(self.times[-1])
 
     @property
     def duration(self) -> float:
         return float(self.times[-1])
 
     def __call__(self, t: float) -> np.ndarray:
-        t = float(np.clip(t, self.times[0], self.times[-1]))
+        t = min(max(float(t), self._t_first), self._t_last)
         i = int(np.searchsorted(self.times, t, side="right")) - 1
         if i >= len(self.times) - 1:
             return self.positions[-1].copy()
