@@ -4,7 +4,9 @@
    0, 1, 2 and 4 contacts, p50/p99/max, and the QP solve time alone;
 2. realtime mode against the simulator with the estimator running: the simulator's
    state -> command latency and the share of 1 kHz states answered within 1 ms, late steps,
-   and the controller's own late ticks.
+   and the controller's own late ticks;
+3. the pause of a full garbage collection in a process holding the controller's imports and
+   core, before and after ``gc.freeze()`` (what ``ros_interface.run_node`` does after start-up).
 
     python -m contact_aware_bringup.bench_controller [--ticks 5000] [--seconds 10]
 """
@@ -49,6 +51,29 @@ def core_ticks(n_contacts, ticks):
     return total, qp
 
 
+def gc_pauses(repeats=5):
+    """(min, max) ms of ``gc.collect()`` before and after ``gc.freeze()``."""
+    import gc
+
+    import contact_aware_control.controller_node  # noqa: F401  - the node's imports
+
+    core_ticks(4, 100)
+
+    def pause():
+        ts = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            gc.collect()
+            ts.append(time.perf_counter() - t)
+        return 1e3 * min(ts), 1e3 * max(ts)
+
+    before = pause()
+    gc.freeze()
+    after = pause()
+    gc.unfreeze()
+    return before, after
+
+
 def realtime_run(seconds):
     from contact_aware_bringup.control_stack import start_stack, stop_stack
 
@@ -70,6 +95,8 @@ def main():
         tot, qp = core_ticks(m, a.ticks)
         print(f"  {m} contacts: tick p50 {1e6 * np.median(tot):6.1f} p99 {1e6 * np.percentile(tot, 99):6.1f} "
               f"max {1e6 * tot.max():7.1f} | QP p50 {1e6 * np.median(qp):6.1f} p99 {1e6 * np.percentile(qp, 99):6.1f}")
+    (b0, b1), (a0, a1) = gc_pauses()
+    print(f"full garbage collection: {b0:.1f}-{b1:.1f} ms; after gc.freeze(): {a0:.2f}-{a1:.2f} ms")
     out = realtime_run(a.seconds)
     for name in ("sim", "controller"):
         m = re.findall(r"(summary: .*|\d+ ticks, .*late.*)", out.get(name, ""))

@@ -76,7 +76,12 @@ def run_node(make_node, name, *, spin=None, on_exit=None, args=None) -> int:
     """The ``main`` of every node: init, build the node (a configuration error is printed and
     exits with 2, nothing started), spin until Ctrl-C or shutdown, clean up. ``spin(node)``
     defaults to ``rclpy.spin``; ``on_exit(node)`` runs before the node is destroyed, and what it
-    returns (an int) is the exit status."""
+    returns (an int) is the exit status.
+
+    After the node is built, ``gc.freeze()`` moves every object of the start-up (modules, robot
+    and scene models, solvers) into the collector's permanent generation, so that the
+    collections the 1 kHz callbacks trigger do not traverse them."""
+    import gc
     import sys
 
     import rclpy
@@ -91,6 +96,7 @@ def run_node(make_node, name, *, spin=None, on_exit=None, args=None) -> int:
         print(f"{name}: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    gc.freeze()
     rc = 0
     try:
         (spin or rclpy.spin)(node)
