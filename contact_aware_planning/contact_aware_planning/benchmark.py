@@ -7,9 +7,11 @@ Over ``--seeds`` seeds of the stowing scene:
   band deformation is invalid) and (b) with the bands ignored, whose paths are then checked
   with the band model: how often they break the band limit or the allowed-link rule, or need
   the band to pass through the robot;
-* time per band-model evaluation (both bands) and per collision check.
+* time per band-model evaluation (both bands) and per collision check;
+* mode ANY (all modes within one time limit) over ``--any-seeds`` seeds: success, and the
+  median and largest planning time against the limit (does ANY honour its time limit?).
 
-    python -m contact_aware_planning.benchmark [--seeds 50] [--time-limit 10]
+    python -m contact_aware_planning.benchmark [--seeds 50] [--time-limit 10] [--any-seeds 8]
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ from contact_aware_common.config import load_robot, load_scene
 
 from contact_aware_common.band_model import ABOVE, BELOW
 from .ompl_objects import BandDeformationObjective, band_aware_space_information
-from .planner import PlanRequest, ReachPlanner
+from .planner import ANY, PlanRequest, ReachPlanner
 from .postprocess import densify
 
 
@@ -111,6 +113,7 @@ def main():
     ap.add_argument("--time-limit", type=float, default=10.0)
     ap.add_argument("--rrt-runs", type=int, default=20, help="RRTConnect runs per variant (unseeded)")
     ap.add_argument("--skip-bitrrt", action="store_true")
+    ap.add_argument("--any-seeds", type=int, default=8, help="seeds of mode ANY (0: skip)")
     a = ap.parse_args()
     ou.setLogLevel(ou.LogLevel.LOG_NONE)  # RRTConnect's per-run chatter
     robot, scene = load_robot("panda"), load_scene("stowing")
@@ -154,6 +157,16 @@ def main():
               f"time median {np.median(times):.2f} s p90 {np.percentile(times, 90):.2f} s, "
               f"band stretch of the result median {np.median(stretch) if stretch else float('nan'):.3f} "
               f"max {max(stretch) if stretch else float('nan'):.3f}", flush=True)
+    if a.any_seeds > 0:
+        times, ok = [], 0
+        for seed in range(a.any_seeds):
+            r = planner.plan(q, PlanRequest(scene.goal.position, scene.goal.orientation, mode=ANY,
+                                            seed=seed, time_limit=a.time_limit))
+            times.append(r.planning_time)
+            ok += r.code == 0
+        print(f"contact-aware planner, mode ANY, time limit {a.time_limit:g} s: success {ok}/{a.any_seeds}, "
+              f"planning time median {np.median(times):.2f} s max {max(times):.2f} s "
+              f"({sum(t > a.time_limit for t in times)} over the limit)", flush=True)
     for label, obstacles in (("bands as obstacles", True), ("bands ignored", False)):
         for mode, q_goal in goals.items():
             found, verdicts, times = 0, {}, []
