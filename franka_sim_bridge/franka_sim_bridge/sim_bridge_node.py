@@ -28,9 +28,10 @@ state, never a NaN.
 
 The communication reflex (realtime only, ``communication_reflex_periods``, default 20): a Franka
 stops with ``communication_constraints_violation`` when its control loop misses too many
-commands in a row. Here, when that many consecutive control periods pass without a new command
-while a trajectory is being tracked (the last command moved the target: a controller that holds
-a constant target loses nothing by a late command), the arm is stopped the same way as on a
+commands in a row. Here, when that many consecutive control periods (steps on time: those by
+which a late simulator catches up do not count) pass without a new command while a trajectory
+is being tracked (the last command moved the target by more than ``TRACKING_STEP``: a controller
+that holds a constant target loses nothing by a late command), the arm is stopped the same way as on a
 physics fault and the fault is published on ``/sim/fault``, named as the robot names it.
 Lockstep waits for every command, so it has no such reflex.
 
@@ -66,6 +67,7 @@ from contact_aware_common.config import ConfigError, load_robot, load_scene  # n
 from .simulator import CommandError, FrankaSim  # noqa: E402
 
 SCHEMA = Path(__file__).resolve().parent / "params" / "sim_bridge.yaml"
+TRACKING_STEP = 1e-6  # rad: a command that moves the target by more is tracking (the reflex)
 
 
 class SimBridgeNode(Node):
@@ -167,14 +169,19 @@ class SimBridgeNode(Node):
                 self._last_pub = None  # one latency sample per published state
         self._cmd_event.set()
 
-    def _apply_pending(self):
+    def _apply_pending(self, count_missed: bool = True):
+        """Apply the command that arrived since the last step; a step without one counts as
+        missed when ``count_missed`` (the step was on time: the steps by which a late simulator
+        catches up come too fast for any controller to answer, and a robot is never late)."""
         with self._cmd_lock:
             cmd, self._pending_cmd = self._pending_cmd, None
         if cmd is None:
-            self._missed += 1
+            self._missed += count_missed
             return
         self._missed = 0
-        self._tracking = not np.array_equal(cmd, self.sim.q_cmd)
+        # the target moves: more than a solver's rounding (a holding QP's command wanders by
+        # ~1e-9 rad; tracking at 0.2 of the velocity limits moves ~4e-4 rad per period)
+        self._tracking = bool(np.max(np.abs(cmd - self.sim.q_cmd)) > TRACKING_STEP)
         self.sim.apply_command(cmd)  # validated when it arrived
 
     def _communication_reflex(self):
@@ -324,7 +331,7 @@ class SimBridgeNode(Node):
             if last_start is not None:
                 self.step_periods.append(start - last_start)
             last_start = start
-            self._apply_pending()
+            self._apply_pending(count_missed=start <= next_t + dt)
             self._communication_reflex()
             self.sim.step()
             self.steps += 1
@@ -334,6 +341,7 @@ class SimBridgeNode(Node):
                 self.late_steps += 1
                 if time.perf_counter() > next_t + 20 * dt:  # fell far behind: resynchronise
                     next_t = time.perf_counter()
+                    self._missed = 0  # the controller had no states to answer meanwhile
 
     def stop(self):
         self._stop.set()
