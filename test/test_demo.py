@@ -39,19 +39,26 @@ def _processes_with(tag) -> list[int]:
     return found
 
 
-@pytest.fixture(scope="module")
-def demo_run(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("demo") / "run"
-    p = _demo(run_dir)
+def _demo_to_end(run_dir, *args, timeout=1200):
+    """Run the demo into ``run_dir`` until it exits (killed with its process group after
+    ``timeout`` s); its exit status and output."""
+    p = _demo(run_dir, *args)
     try:
-        out, _ = p.communicate(timeout=1200)
+        out, _ = p.communicate(timeout=timeout)
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait()
+    return p.returncode, out
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("demo") / "run"
+    rc, out = _demo_to_end(run_dir)
     (run_dir.parent / "demo.out").write_text(out)
     summary = json.loads((run_dir / "summary.json").read_text())
-    return p.returncode, out, run_dir, summary
+    return rc, out, run_dir, summary
 
 
 def test_demo_reaches_the_goal_with_bounded_contact_forces(demo_run):
@@ -189,16 +196,10 @@ def torque_run(tmp_path_factory):
     from contact_aware_common.config import load_robot
 
     run_dir = tmp_path_factory.mktemp("demo_torque") / "run"
-    p = _demo(run_dir, "--sensing", "torque", "--no-report", "--frame-period", "0")
-    try:
-        out, _ = p.communicate(timeout=1200)
-    finally:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
+    rc, out = _demo_to_end(run_dir, "--sensing", "torque", "--no-report", "--frame-period", "0")
     s = json.loads((run_dir / "summary.json").read_text())
     scene = load_scene("stowing")
-    return p.returncode, out, run_dir, s, judge(run_dir, scene.goal.position, s["force_limit"], load_robot(scene.robot))
+    return rc, out, run_dir, s, judge(run_dir, scene.goal.position, s["force_limit"], load_robot(scene.robot))
 
 
 def test_demo_with_torque_sensing_has_no_ground_truth_in_the_loop(torque_run):

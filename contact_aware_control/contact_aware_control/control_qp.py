@@ -207,7 +207,9 @@ class ContactAwareQP:
         return self._problems[m], self._solvers[m]
 
     def hold(self, q_cmd, msg, t0) -> QPResult:
-        """Fallback: keep the last command (clipped to the limits); the robot holds still."""
+        """Fallback: the last command (clipped to the limits) with status 1. The controller core
+        (``ControllerCore.tick``) holds at the measured state on any failed law, so this command
+        matters only to callers of the QP alone."""
         q_hold = np.clip(np.nan_to_num(q_cmd, nan=0.0), self.q_min, self.q_max)
         return QPResult(q_hold, q_hold.copy(), np.zeros(0), 1, msg, time.perf_counter() - t0)
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import multiprocessing
 import sys
+from collections import deque
 import threading
 import time
 from pathlib import Path
@@ -37,6 +38,7 @@ from contact_aware_common.config import ConfigError, load_robot, load_scene  # n
 from .contact_localization import UNDECIDED, ContactLocalizer  # noqa: E402
 
 SCHEMA = Path(__file__).resolve().parent / "params" / "localizer.yaml"
+COMPUTE_SAMPLES = 100_000  # compute times kept for the summary's percentiles (the last 100 s at 1 kHz)
 
 
 class CandidateLink:
@@ -132,7 +134,8 @@ class LocalizerNode(Node):
         self.torque_timeout = float(v.torque_timeout)
         self.tau, self.tau_stamp = None, None
         self.bad_messages = self.stale = self.published = 0
-        self.compute: list[float] = []
+        self.localised = 0
+        self.compute: deque[float] = deque(maxlen=COMPUTE_SAMPLES)  # bounded: the node runs for hours
         self._tared_logged = False
         # refresh_states 0: the candidates (band model, box distances: milliseconds, much of it
         # in C calls that hold the GIL) are computed in a child process from the latest state
@@ -179,6 +182,7 @@ class LocalizerNode(Node):
             self.get_logger().warning(f"ignoring state: {e}", throttle_duration_sec=1.0)
             return
         self.compute.append(time.perf_counter() - t0)
+        self.localised += 1
         if not self.core.tared:
             return
         if not self._tared_logged:
@@ -200,7 +204,7 @@ class LocalizerNode(Node):
 
     def summary(self) -> str:
         c = np.asarray(self.compute) * 1e6 if self.compute else np.zeros(1)
-        return (f"{len(self.compute)} states localised, {self.published} contact arrays published, "
+        return (f"{self.localised} states localised, {self.published} contact arrays published, "
                 f"{self.stale} states without recent torques, {self.bad_messages} bad messages, "
                 f"{self.core.refreshes} candidate refreshes; compute per "
                 f"state p50 {np.percentile(c, 50):.0f} us p99 {np.percentile(c, 99):.0f} us max {c.max():.0f} us; "
