@@ -4,9 +4,23 @@ Knows nothing of topics: the node feeds it states and contacts and publishes wha
 The command never leaves the joint limits, never moves more than the step bound per tick, and
 holds the last command when an input is missing, stale or not finite.
 
-It keeps the two clocks of tracking: the tick time ``t`` (the joint states' stamps) and the
-trajectory's time (:meth:`ControllerCore.trajectory_time`), which stands still while the core
-holds for its inputs, so that a trajectory resumes where it was held. It also keeps the recent
+It keeps the clocks of tracking: the tick time ``t`` (the joint states' stamps), the goal's
+time (:meth:`ControllerCore.goal_time`: the tick time since the start, less the time held for
+the inputs) and the trajectory's time (:meth:`ControllerCore.trajectory_time`: where along the
+trajectory the reference is). The trajectory's clock runs at the rate of the goal's, except:
+
+* it stands still while the core holds for its inputs, so that a trajectory resumes where it
+  was held;
+* it stands still while a contact force is at its bound (``f_i >= f_bound_i``, until every
+  force is ``force_margin f_max`` under its bound): the QP is then what keeps the force, and a
+  reference that runs on while the arm is blocked leaves the command ever further ahead of the
+  arm (0.25 rad in a trial run), whose impedance then pushes through every error of the
+  contact model (friction along a wall, a band sliding on the link) at several times f_max;
+* it runs backwards, at the trajectory's own speed, while a force is above its bound by more
+  than ``force_margin f_max`` (above f_max for the links that may push): the reference
+  retraces the path that led into the contact until the force is back at its bound.
+
+The goal monitor measures progress and settle time on the goal's clock. It also keeps the recent
 joint states by stamp, so that contacts measured at an earlier state (the transport delay of
 the contact estimate) are brought forward from that state (:meth:`ControllerCore.contact_terms`).
 """
@@ -102,6 +116,10 @@ class ControllerCore:
         kw = {"eps": eps} if law == "qp" else {}
         kw.update(law_kw)
         self.law = LAWS[law](robot.stiffness, robot.q_min, robot.q_max, self.dq_max_tick, **kw)
+        # the trajectory clock stands at the force bound and retreats above it (module
+        # docstring) for the contact-aware law only: the baselines track their trajectory as a
+        # joint impedance controller would
+        self.force_clock = law == "qp"
         self.f_max = float(f_max)
         # the QP bounds the predicted force at (1 - margin) f_max: a reserve for the transport
         # delay of the contact measurement and the error of the linear contact model
@@ -114,25 +132,52 @@ class ControllerCore:
         self.q_cmd: np.ndarray | None = None
         self.q_hold: np.ndarray | None = None
         self.trajectory: JointTrajectory | None = None
-        self.t_start = 0.0
-        self.paused_since: float | None = None  # tick time the current hold for inputs began
+        self._s = 0.0          # s, trajectory time of the last tick
+        self._elapsed = 0.0    # s, goal time of the last tick
+        self._t_clock: float | None = None  # tick time of the last clock update
+        self.clock_rate = 1.0  # +1 tracking, 0 at the force bound, -1 retreating (CLOCK_* below)
         self._history: dict[int, np.ndarray] = {}  # ms stamp -> joint state
 
     def start(self, trajectory: JointTrajectory, t_now: float):
-        self.trajectory, self.t_start = trajectory, t_now
-        self.paused_since = None
+        self.trajectory = trajectory
+        self._s, self._elapsed, self._t_clock, self.clock_rate = 0.0, 0.0, float(t_now), 1.0
 
-    def trajectory_time(self, t: float) -> float:
-        """s, time along the trajectory at tick time ``t``: the time since :meth:`start` less
-        the time held for the inputs."""
-        return (self.paused_since if self.paused_since is not None else t) - self.t_start
+    def trajectory_time(self, t: float | None = None) -> float:
+        """s, where along the trajectory the reference of the last tick is (module docstring).
+        ``t`` is accepted for callers that pass the tick time; the clock is the last tick's."""
+        return self._s
 
-    def _pause_clock(self, t: float, held_for_inputs: bool):
-        if held_for_inputs and self.paused_since is None:
-            self.paused_since = t
-        elif not held_for_inputs and self.paused_since is not None:
-            self.t_start += t - self.paused_since
-            self.paused_since = None
+    def goal_time(self) -> float:
+        """s, the tick time since :meth:`start` less the time held for the inputs, at the last tick."""
+        return self._elapsed
+
+    def _force_rate(self, contacts: list[ContactInput], f_bound: float) -> float:
+        """The trajectory clock's rate for these measured contacts (module docstring)."""
+        if not contacts or not self.force_clock:
+            return 1.0
+        excess = -math.inf  # the largest f_i - f_bound_i
+        for c in contacts:
+            bound = f_bound
+            if c.link not in self.band_links and not c.object.startswith(RIGID_OBJECT_PREFIX):
+                bound = min(bound, self.restricted_link_force)
+            excess = max(excess, c.force - bound)
+        band = self.force_margin * self.f_max  # f_max - f_bound: over it the reference retreats
+        if excess > band:
+            return -1.0
+        if excess >= 0.0 or (self.clock_rate <= 0.0 and excess > -band):
+            return 0.0
+        return 1.0
+
+    def _advance_clock(self, t: float, held_for_inputs: bool, rate: float):
+        if self._t_clock is None:
+            self._t_clock = t
+        dt = max(0.0, t - self._t_clock)
+        self._t_clock = t
+        if held_for_inputs or self.trajectory is None:
+            return
+        self.clock_rate = rate
+        self._elapsed += dt
+        self._s = max(0.0, self._s + rate * dt)
 
     def state_at(self, t: float) -> np.ndarray | None:
         """The joint state of the tick stamped ``t`` (to the ms), if it is among the last ones."""
@@ -164,7 +209,9 @@ class ControllerCore:
             self._lead = np.zeros(self.robot.n)
             return q_ref
         h, s = FEEDFORWARD_WINDOW, self.trajectory_time(t)
-        v = (self.trajectory(s + h) - q_ref) / h  # q_ref is the trajectory at s
+        # the reference's velocity: the trajectory's, times the clock's rate (0 at the force
+        # bound, -1 retreating)
+        v = self.clock_rate * (self.trajectory(s + h) - q_ref) / h  # q_ref is the trajectory at s
         aim = _clip(q_ref + self.lag_time * v, self.robot.q_min, self.robot.q_max)
         self._lead = aim - q_ref
         return aim
@@ -203,7 +250,9 @@ class ControllerCore:
         if self.q_hold is None:
             self.q_hold = self.q_cmd.copy()
         finite = bool(np.isfinite(q).all())
-        self._pause_clock(t, bool(hold_reason) or contacts is None or not finite)
+        f_bound = self.f_max * (1.0 - self.force_margin)
+        self._advance_clock(t, bool(hold_reason) or contacts is None or not finite,
+                            self._force_rate(contacts or [], f_bound))
         q_contacts = self.state_at(contacts_time) if contacts and contacts_time is not None else None
         if finite:
             self._remember(t, q)
@@ -218,7 +267,6 @@ class ControllerCore:
         except ValueError as e:
             res = QPResult(self.q_cmd.copy(), self.q_cmd.copy(), np.zeros(0), 1, str(e), 0.0)
             return TickOutput(self.q_cmd.copy(), q_ref, res, True, str(e), forces)
-        f_bound = self.f_max * (1.0 - self.force_margin)
         keys = [(c.link, c.object) for c in contacts]
         bias = {}
         for key, term in zip(keys, terms):

@@ -257,7 +257,7 @@ class ControllerNode(Node):
         if g.cancel_requested:
             self._finish(R.CANCELED, "canceled", t=t)
             return
-        outcome = g.monitor.step(t, self.core.trajectory_time(t), q, out, hold)
+        outcome = g.monitor.step(t, self.core.trajectory_time(), q, out, hold, elapsed=self.core.goal_time())
         if outcome is not None:
             self._finish(getattr(R, outcome.code), outcome.message, t=t, outcome=outcome)
             return

@@ -1,9 +1,12 @@
 """Goal monitor (ROS-free): when an ExecuteTrajectory goal ends, and with which outcome.
 
 The controller node feeds it every tick's state and :class:`~.controller.TickOutput`; it knows
-nothing of actions. Time is the trajectory's own clock (``ControllerCore.trajectory_time``),
-which stands still while the controller holds for its inputs, so a hold neither counts as lack
-of progress nor runs out the settle time. The outcomes, checked in this order every tick:
+nothing of actions. It reads two of the core's clocks: the trajectory's time
+(``ControllerCore.trajectory_time``: the trajectory is over when it reaches the duration) and
+the goal's time (``ControllerCore.goal_time``), which stands still while the controller holds
+for its inputs, so a hold neither counts as lack of progress nor runs out the settle time,
+while the trajectory's clock standing at a force bound or running back does count. The
+outcomes, checked in this order every tick:
 
 * ``QP_FAILED``: the control law failed (and the controller held) on ``max_qp_failures``
   consecutive ticks;
@@ -14,8 +17,8 @@ of progress nor runs out the settle time. The outcomes, checked in this order ev
   of the goal, with no measured contact force above ``force_tolerance`` x f_max during the goal;
   ``FORCE_LIMIT_EXCEEDED`` instead when one was above (the run was not safe);
 * ``STUCK``: no progress (the largest joint error did not fall by 1e-4 rad) for ``stuck_time``
-  s while a contact force is at 0.9 f_max or more; or the goal not reached ``settle_timeout`` s
-  after the trajectory's end.
+  s of goal time while a contact force is at 0.9 f_max or more; or the goal not reached
+  ``settle_timeout`` s of goal time after the trajectory's end.
 """
 from __future__ import annotations
 
@@ -72,7 +75,8 @@ class GoalMonitor:
         self.qp_failures = 0      # ticks the law failed and held
         self.qp_fail_run = 0      # of them in a row now
         self.best_err = math.inf
-        self.best_s = 0.0         # trajectory time of the last progress
+        self.best_s = 0.0         # goal time of the last progress
+        self.end_s: float | None = None  # goal time at which the trajectory's time was over
         self.held_since: float | None = None  # tick time the current input hold began
         self.progress = 0.0
         self.tracking_error = 0.0
@@ -82,10 +86,13 @@ class GoalMonitor:
                        bool(self.max_force > self.cfg.force_tolerance * self.f_max), int(self.qp_failures),
                        float(t - self.t_start))
 
-    def step(self, t: float, s: float, q, out, hold_reason: str = "") -> Outcome | None:
-        """One tick at tick time ``t`` and trajectory time ``s``; ``out`` is the core's
-        TickOutput, ``hold_reason`` why the node made the core hold for its inputs ('' for
-        none). Returns the goal's outcome when it ends, else None."""
+    def step(self, t: float, s: float, q, out, hold_reason: str = "",
+             elapsed: float | None = None) -> Outcome | None:
+        """One tick at tick time ``t``, trajectory time ``s`` and goal time ``elapsed`` (None:
+        ``s``, for a clock that never stands at a bound); ``out`` is the core's TickOutput,
+        ``hold_reason`` why the node made the core hold for its inputs ('' for none). Returns
+        the goal's outcome when it ends, else None."""
+        e = s if elapsed is None else float(elapsed)
         q = np.asarray(q, float)
         force = max(out.contact_forces, default=0.0)
         self.max_force = max(self.max_force, force)
@@ -108,7 +115,9 @@ class GoalMonitor:
         else:
             self.held_since = None
         if err < self.best_err - 1e-4:
-            self.best_err, self.best_s = err, s
+            self.best_err, self.best_s = err, e
+        if s >= self.duration and self.end_s is None:
+            self.end_s = e
         if s >= self.duration and err <= self.tol:
             if self.max_force > self.cfg.force_tolerance * self.f_max:
                 return self.end("FORCE_LIMIT_EXCEEDED",
@@ -116,10 +125,10 @@ class GoalMonitor:
                                 f"above {self.cfg.force_tolerance:g} x f_max = "
                                 f"{self.cfg.force_tolerance * self.f_max:.1f} N", err, t)
             return self.end("SUCCESS", "reached the goal", err, t)
-        if force >= 0.9 * self.f_max and s - self.best_s > self.cfg.stuck_time:
+        if force >= 0.9 * self.f_max and e - self.best_s > self.cfg.stuck_time:
             return self.end("STUCK", f"no progress for {self.cfg.stuck_time:.1f} s with a contact force at "
                                      "the limit", err, t)
-        if s > self.duration + self.cfg.settle_timeout:
+        if self.end_s is not None and e > self.end_s + self.cfg.settle_timeout:
             return self.end("STUCK", f"goal not reached {self.cfg.settle_timeout:.1f} s after the trajectory end "
                                      f"(error {err:.4f} rad)", err, t)
         return None

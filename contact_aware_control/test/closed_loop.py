@@ -60,7 +60,7 @@ def run(sim, times, points, *, law="qp", f_max=8.0, extra_ticks=1500, delay=1,
         contacts, t_c = hist[max(0, len(hist) - 1 - delay)]
         res = ctl.tick(t, q, contacts, contacts_time=t_c)
         if out.outcome is None:
-            out.outcome = goal.step(t, ctl.trajectory_time(t), q, res)
+            out.outcome = goal.step(t, ctl.trajectory_time(), q, res, elapsed=ctl.goal_time())
         sim.set_command(res.q_cmd)
         sim.step()
         out.forces.append({(c.link, c.object): c.force for c in sim.contacts()})

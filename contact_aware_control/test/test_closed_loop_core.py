@@ -63,20 +63,25 @@ def test_rigid_contact_bounded_settles_and_moves_on():
     goal = home + 0.56 * (through - home)        # well behind it
     away = home + 0.40 * (through - home)        # clear of it again
     sim = make_sim("cabinet_low", q_init=start)
-    r = run(sim, [0.0, 6.0, 8.0, 14.0], [start, goal, goal, away], f_max=f_max, extra_ticks=1500)
+    r = run(sim, [0.0, 6.0], [start, goal], f_max=f_max, extra_ticks=3000)
     cab = r.peak("cabinet/")
     assert cab > 0.8 * f_max and cab < 1.1 * f_max
-    # settles at the wall without oscillation while the reference stays behind it (6..8 s)
-    hold = [max((f for (l, o), f in d.items() if o.startswith("cabinet/")), default=0.0) for d in r.forces[6500:8000]]
+    # settles at the wall without oscillation while the reference would go on behind it
+    hold = [max((f for (l, o), f in d.items() if o.startswith("cabinet/")), default=0.0) for d in r.forces[6500:9000]]
     assert min(hold) > 0.8 * f_max and np.std(hold) < 0.03 * f_max
+    # the reference waits at the bound instead of running on into the wall: the command stays
+    # within the impedance's offset for f_max of the arm (0.105 rad ahead before)
+    assert max(np.abs(qr - q).max() for qr, q in zip(r.q_ref[6500:9000], r.q[6500:9000])) < 0.05
     # the goal monitor of the node ends such a goal: blocked at the force limit, no progress
     assert r.outcome.code == "STUCK" and "no progress" in r.outcome.message, r.outcome
     assert r.outcome.max_contact_force > 0.8 * f_max and not r.outcome.limit_violated
-    # and moves on when the reference leaves the wall
-    assert r.forces[-1] == {}
-    assert np.abs(r.q[-1] - away).max() < 1e-3
+    # and a new goal away from the wall leaves it
+    back = run(sim, [0.0, 4.0], [sim.q, away], f_max=f_max, extra_ticks=1500)
+    assert back.peak("cabinet/") < 1.1 * f_max
+    assert back.forces[-1] == {}
+    assert np.abs(back.q[-1] - away).max() < 1e-3
     sim = make_sim("cabinet_low", q_init=start)
-    plain = run(sim, [0.0, 6.0, 8.0, 14.0], [start, goal, goal, away], law="plain", f_max=f_max, extra_ticks=0)
+    plain = run(sim, [0.0, 6.0, 8.0], [start, goal, goal], law="plain", f_max=f_max, extra_ticks=0)
     assert plain.peak("cabinet/") > 3 * f_max
 
 
@@ -99,10 +104,10 @@ def test_band_and_cabinet_contacts_both_pressed_band_bounded(band_and_wall):
     assert plain.peak("cabinet/wall") > 2 * f_max
 
 
-@pytest.mark.xfail(strict=True, reason="known weakness: with the substepped simulator the wall force chatters "
-                   "13-17 N from tick to tick around the QP's 14.25 N bound while the band presses the same "
-                   "link; the peak is 17.1-17.4 N against 16.5 N (README, Known weaknesses)")
 def test_band_and_cabinet_contacts_wall_bounded(band_and_wall):
+    """The wall's force chattered 13-17 N from tick to tick (peak 17.1-17.4 N against 16.5 N)
+    while the band pressed the same link and the reference ran on into the wall; with the
+    trajectory clock standing at the bound it stays under the limit."""
     r, _ = band_and_wall
     assert r.peak("cabinet/") < 1.1 * 15.0
 
