@@ -92,6 +92,20 @@ def test_a_hold_does_not_count_as_lack_of_progress():
     assert r is None  # 2.8 s held at the limit, 0.2 s of trajectory time without progress
 
 
+def test_a_trajectory_clock_waiting_at_the_bound_still_ends_stuck():
+    """The core's trajectory clock stands still at the force bound; the goal's clock does not,
+    so a blocked goal ends STUCK after stuck_time of goal time (with the trajectory's time
+    alone it would wait for ever)."""
+    m = monitor(stuck_time=1.0)
+    out = tick(forces=[9.6])
+    r = None
+    for i in range(3000):
+        r = m.step(100.0 + i * 0.001, 0.3, START + 0.1, out, "", elapsed=i * 0.001)
+        if r is not None:
+            break
+    assert r is not None and r.code == "STUCK" and "no progress" in r.message and 1000 <= i <= 1002
+
+
 def test_config_is_validated():
     with pytest.raises(ValueError, match="force_tolerance"):
         MonitorConfig(force_tolerance=0.5)

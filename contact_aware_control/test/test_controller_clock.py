@@ -1,0 +1,71 @@
+"""The controller core's trajectory clock (ROS-free): it waits while a contact force is at its
+bound and retraces the path while one is above it, for the contact-aware law only."""
+import numpy as np
+import pytest
+
+from contact_aware_common.config import load_robot
+from contact_aware_control.controller import ContactInput, ControllerCore
+from contact_aware_control.trajectory import JointTrajectory
+
+ROBOT = load_robot("panda")
+F_MAX = 15.0  # bound (1 - 0.05) f_max = 14.25 N; retreat above 15 N; resume under 13.5 N
+
+
+def wall(force, link="panda_link7", obj="cabinet/left_wall"):
+    return [ContactInput(link, np.array([0.4, 0.1, 0.5]), np.array([0.0, 1.0, 0.0]), force, np.inf, obj, 0.0)]
+
+
+def core(law="qp"):
+    c = ControllerCore(ROBOT, law=law, f_max=F_MAX)
+    q0 = ROBOT.home.copy()
+    c.start(JointTrajectory([0.0, 4.0], [q0, q0 + 0.2]), 0.0)
+    return c, q0
+
+
+def drive(c, q0, forces, t0=0.0, link="panda_link7", obj="cabinet/left_wall"):
+    """One tick per ms with the given contact forces (None: no contact); the trajectory times."""
+    s = []
+    for i, f in enumerate(forces):
+        c.tick(t0 + (i + 1) * 1e-3, q0, [] if f is None else wall(f, link, obj))
+        s.append(c.trajectory_time())
+    return np.array(s)
+
+
+def test_clock_runs_waits_at_the_bound_retreats_above_the_limit_and_resumes():
+    c, q0 = core()
+    s = drive(c, q0, [None] * 500)
+    assert s[-1] == pytest.approx(0.5, abs=1e-9)           # runs with the ticks
+    s = drive(c, q0, [14.3] * 300, t0=0.5)
+    assert np.ptp(s) == pytest.approx(0.0, abs=1e-9)       # at the bound: waits
+    assert c.goal_time() == pytest.approx(0.8, abs=1e-6)   # the goal's clock does not
+    s = drive(c, q0, [16.0] * 200, t0=0.8)
+    assert s[-1] == pytest.approx(0.5 - 0.2, abs=1e-6)     # above f_max: runs back
+    s = drive(c, q0, [14.0] * 200, t0=1.0)                 # under the bound, within the margin
+    assert np.ptp(s) == pytest.approx(0.0, abs=1e-9)
+    s = drive(c, q0, [13.0] * 200, t0=1.2)                 # a margin under it: runs again
+    assert s[-1] - s[0] == pytest.approx(0.199, abs=1e-6)
+    np.testing.assert_allclose(c.reference(1.4), c.trajectory(s[-1]))
+
+
+def test_a_restricted_link_waits_at_its_own_bound():
+    c, q0 = core()
+    drive(c, q0, [None] * 200)
+    s = drive(c, q0, [2.5] * 100, t0=0.2, link="panda_leftfinger", obj="band_low")  # bound 2 N
+    assert np.ptp(s) == pytest.approx(0.0, abs=1e-9) and s[0] == pytest.approx(0.2, abs=1e-9)
+    s = drive(c, q0, [3.5] * 100, t0=0.3, link="panda_leftfinger", obj="band_low")  # over 2 + 0.75 N
+    assert s[-1] == pytest.approx(0.1, abs=1e-6)
+
+
+def test_the_baseline_laws_track_their_trajectory_whatever_the_force():
+    c, q0 = core("plain")
+    s = drive(c, q0, [40.0] * 300)
+    assert s[-1] == pytest.approx(0.3, abs=1e-9)
+
+
+def test_a_hold_for_the_inputs_stops_both_clocks():
+    c, q0 = core()
+    drive(c, q0, [None] * 100)
+    for i in range(100):
+        c.tick(0.1 + (i + 1) * 1e-3, q0, None)  # no contact information: held
+    assert c.trajectory_time() == pytest.approx(0.1, abs=1e-9)
+    assert c.goal_time() == pytest.approx(0.1, abs=1e-9)
