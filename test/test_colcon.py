@@ -86,7 +86,7 @@ def test_install_space_has_every_executable_the_index_the_config_and_the_schemas
 
 def test_a_node_runs_from_the_install_space_with_the_config_in_share(install, tmp_path):
     """Outside the source tree, with the install sourced after the environment: the modules and
-    the config are the install's, and the estimator node starts (it stops after 3 s)."""
+    the config are the install's, and the estimator node starts (it stops after 10 s: a loaded machine took more than 3 s to import it)."""
     r = _sourced(install, "python -c 'import contact_aware_common.config as c, contact_aware_control.controller_node "
                           "as n; print(c.__file__); print(c.config_dir()); print(n.SCHEMA)'", tmp_path, 120)
     assert r.returncode == 0, r.stderr
@@ -95,9 +95,9 @@ def test_a_node_runs_from_the_install_space_with_the_config_in_share(install, tm
         install / "contact_aware_common" / "share" / "contact_aware_common" / "config")
     assert schema.startswith(str(install))
     exe = install / "contact_aware_control" / "lib" / "contact_aware_control" / "stiffness_estimator"
-    r = _sourced(install, f"timeout -s INT 3 {exe} --ros-args -p force_source:=joint_torque; true", tmp_path, 120)
+    r = _sourced(install, f"timeout -s INT 10 {exe} --ros-args -p force_source:=joint_torque; true", tmp_path, 120)
     assert "stiffness estimator for panda, forces from joint_torque" in r.stdout + r.stderr, r.stdout + r.stderr
     # ros2 run contact_aware_control contact_localizer: the scene from the install's share
     exe = install / "contact_aware_control" / "lib" / "contact_aware_control" / "contact_localizer"
-    r = _sourced(install, f"timeout -s INT 5 {exe}; true", tmp_path, 120)
+    r = _sourced(install, f"timeout -s INT 12 {exe}; true", tmp_path, 120)
     assert "contact localiser for panda in scene 'stowing'" in r.stdout + r.stderr, r.stdout + r.stderr

@@ -81,6 +81,7 @@ class TickOutput:
     held: bool
     reason: str = ""
     contact_forces: list = field(default_factory=list)
+    clock_rate: float = 1.0  # the trajectory clock's rate this tick: 1, 0 at a force bound, -1 back
 
 
 class ControllerCore:
@@ -261,12 +262,12 @@ class ControllerCore:
         if hold_reason or contacts is None or not finite:
             reason = hold_reason or ("no contact information" if contacts is None else "joint state not finite")
             res = QPResult(self.q_cmd.copy(), self.q_cmd.copy(), np.zeros(0), 1, reason, 0.0)
-            return TickOutput(self.q_cmd.copy(), q_ref, res, True, reason, forces)
+            return TickOutput(self.q_cmd.copy(), q_ref, res, True, reason, forces, self.clock_rate)
         try:
             terms = self.contact_terms(q, contacts, q_contacts)
         except ValueError as e:
             res = QPResult(self.q_cmd.copy(), self.q_cmd.copy(), np.zeros(0), 1, str(e), 0.0)
-            return TickOutput(self.q_cmd.copy(), q_ref, res, True, str(e), forces)
+            return TickOutput(self.q_cmd.copy(), q_ref, res, True, str(e), forces, self.clock_rate)
         keys = [(c.link, c.object) for c in contacts]
         bias = {}
         for key, term in zip(keys, terms):
@@ -292,4 +293,5 @@ class ControllerCore:
         q_next = _clip(q_next, self.q_cmd - self.dq_max_tick, self.q_cmd + self.dq_max_tick)
         q_next = _clip(q_next, self.robot.q_min, self.robot.q_max)
         self.q_cmd = q_next
-        return TickOutput(q_next.copy(), q_ref, res, res.status != 0, res.message if res.status else "", forces)
+        return TickOutput(q_next.copy(), q_ref, res, res.status != 0, res.message if res.status else "", forces,
+                          self.clock_rate)

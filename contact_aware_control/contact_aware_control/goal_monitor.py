@@ -17,7 +17,9 @@ outcomes, checked in this order every tick:
   of the goal, with no measured contact force above ``force_tolerance`` x f_max during the goal;
   ``FORCE_LIMIT_EXCEEDED`` instead when one was above (the run was not safe);
 * ``STUCK``: no progress (the largest joint error did not fall by 1e-4 rad) for ``stuck_time``
-  s of goal time while a contact force is at 0.9 f_max or more; or the goal not reached
+  s of goal time while a contact force is at 0.9 f_max or more, or while the core's trajectory
+  clock waits at a contact's bound or runs back (``TickOutput.clock_rate <= 0``: a finger at
+  its 2 N bound would otherwise hold the trajectory for ever); or the goal not reached
   ``settle_timeout`` s of goal time after the trajectory's end.
 """
 from __future__ import annotations
@@ -125,7 +127,8 @@ class GoalMonitor:
                                 f"above {self.cfg.force_tolerance:g} x f_max = "
                                 f"{self.cfg.force_tolerance * self.f_max:.1f} N", err, t)
             return self.end("SUCCESS", "reached the goal", err, t)
-        if force >= 0.9 * self.f_max and e - self.best_s > self.cfg.stuck_time:
+        at_bound = force >= 0.9 * self.f_max or out.clock_rate <= 0.0
+        if at_bound and e - self.best_s > self.cfg.stuck_time:
             return self.end("STUCK", f"no progress for {self.cfg.stuck_time:.1f} s with a contact force at "
                                      "the limit", err, t)
         if self.end_s is not None and e > self.end_s + self.cfg.settle_timeout:

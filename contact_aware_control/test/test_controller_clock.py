@@ -42,6 +42,7 @@ def test_clock_runs_waits_at_the_bound_retreats_above_the_limit_and_resumes():
     assert s[-1] == pytest.approx(0.5 - 0.2, abs=1e-6)     # above f_max: runs back
     s = drive(c, q0, [14.0] * 200, t0=1.0)                 # under the bound, within the margin
     assert np.ptp(s) == pytest.approx(0.0, abs=1e-9)
+    assert c.tick(1.2, q0, wall(14.0)).clock_rate == 0.0    # reported to the goal monitor
     s = drive(c, q0, [13.0] * 200, t0=1.2)                 # a margin under it: runs again
     assert s[-1] - s[0] == pytest.approx(0.199, abs=1e-6)
     np.testing.assert_allclose(c.reference(1.4), c.trajectory(s[-1]))

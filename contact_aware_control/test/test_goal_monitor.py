@@ -106,6 +106,20 @@ def test_a_trajectory_clock_waiting_at_the_bound_still_ends_stuck():
     assert r is not None and r.code == "STUCK" and "no progress" in r.message and 1000 <= i <= 1002
 
 
+def test_a_clock_waiting_at_a_small_bound_ends_stuck():
+    """A finger at its 2 N bound makes the core's clock wait (clock_rate 0) far below 0.9 f_max:
+    without progress the goal still ends STUCK after stuck_time (a trial run waited 400 s)."""
+    m = monitor(stuck_time=1.0)
+    out = tick(forces=[2.4])
+    out.clock_rate = 0.0
+    r = None
+    for i in range(3000):
+        r = m.step(100.0 + i * 0.001, 0.1, START + 0.1, out, "", elapsed=i * 0.001)
+        if r is not None:
+            break
+    assert r is not None and r.code == "STUCK" and 1000 <= i <= 1002
+
+
 def test_config_is_validated():
     with pytest.raises(ValueError, match="force_tolerance"):
         MonitorConfig(force_tolerance=0.5)
