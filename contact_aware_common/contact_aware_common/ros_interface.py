@@ -74,7 +74,8 @@ def joint_positions(msg, joint_names) -> np.ndarray | None:
 
 def run_node(make_node, name, *, spin=None, on_exit=None, args=None) -> int:
     """The ``main`` of every node: init, build the node (a configuration error is printed and
-    exits with 2, nothing started), spin until Ctrl-C or shutdown, clean up. ``spin(node)``
+    exits with 2, nothing started; Ctrl-C while building exits with 0), spin until Ctrl-C or
+    shutdown, clean up. ``spin(node)``
     defaults to ``rclpy.spin``; ``on_exit(node)`` runs before the node is destroyed, and what it
     returns (an int) is the exit status.
 
@@ -96,6 +97,12 @@ def run_node(make_node, name, *, spin=None, on_exit=None, args=None) -> int:
         print(f"{name}: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        # Ctrl-C (or a launcher's SIGINT) while the node was still being built: a clean stop,
+        # not a traceback (a loaded machine delivered one inside the recorder's first log call)
+        print(f"{name}: interrupted while starting", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 0
     gc.freeze()
     rc = 0
     try:
