@@ -51,8 +51,10 @@ def ensure_local_discovery():
 def stamp_from_seconds(t: float):
     from builtin_interfaces.msg import Time
 
-    sec = int(t // 1)
-    return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+    # whole nanoseconds first: splitting the float into seconds and a rounded fraction stamped
+    # 9.9999999997 s (the 10 000th 1 ms step) as (9, 0), a state 1 s in the past
+    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def seconds_from_stamp(stamp) -> float:

@@ -80,3 +80,19 @@ def test_a_broken_parameters_file_is_a_clear_error(tmp_path):
     f.write_text("contact_aware_controller:\n  force_limit: 15.0\n")
     with pytest.raises(ConfigError, match="exactly one mapping, 'ros__parameters'"):
         load_params_file(str(f))
+
+
+def test_stamps_of_whole_seconds_from_accumulated_float_time():
+    """The simulator's time is a sum of 1 ms steps; 10 000 of them are 9.99999999999 s, which
+    was stamped (9, 0), a state 1 s in the past (the controller's clock then jumped a second)."""
+    from contact_aware_common import ros_interface as ri
+
+    t = 0.0
+    last = -1.0
+    for _ in range(12_000):
+        t += 0.001
+        s = ri.stamp_from_seconds(t)
+        assert 0 <= s.nanosec < 1_000_000_000
+        v = ri.seconds_from_stamp(s)
+        assert abs(v - t) < 1e-9 and v > last
+        last = v

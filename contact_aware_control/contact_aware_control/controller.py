@@ -172,8 +172,10 @@ class ControllerCore:
     def _advance_clock(self, t: float, held_for_inputs: bool, rate: float):
         if self._t_clock is None:
             self._t_clock = t
+        # a stamp behind the last one (reordered, or a bad stamp) moves neither clock, and the
+        # clock is not set back by it (the next good stamp would then advance it twice)
         dt = max(0.0, t - self._t_clock)
-        self._t_clock = t
+        self._t_clock = max(self._t_clock, t)
         if held_for_inputs or self.trajectory is None:
             return
         self.clock_rate = rate

@@ -70,3 +70,14 @@ def test_a_hold_for_the_inputs_stops_both_clocks():
         c.tick(0.1 + (i + 1) * 1e-3, q0, None)  # no contact information: held
     assert c.trajectory_time() == pytest.approx(0.1, abs=1e-9)
     assert c.goal_time() == pytest.approx(0.1, abs=1e-9)
+
+
+def test_a_stamp_behind_the_last_one_does_not_advance_the_clock_twice():
+    """A state stamped 1 s in the past, between two good ones, moves neither clock."""
+    c, q0 = core()
+    drive(c, q0, [None] * 100)                 # t = 0.1
+    c.tick(0.101, q0, [])
+    c.tick(0.0, q0, [])                        # the bad stamp
+    c.tick(0.102, q0, [])
+    assert c.trajectory_time() == pytest.approx(0.102, abs=1e-9)
+    assert c.goal_time() == pytest.approx(0.102, abs=1e-9)
