@@ -136,32 +136,33 @@ class ControllerCore:
         self._s = 0.0          # s, trajectory time of the last tick
         self._elapsed = 0.0    # s, goal time of the last tick
         self._t_clock: float | None = None  # tick time of the last clock update
-        self.clock_rate = 1.0  # +1 tracking, 0 at the force bound, -1 retreating (CLOCK_* below)
+        self.clock_rate = 1.0  # +1 tracking, 0 at the force bound, -1 retreating
         self._history: dict[int, np.ndarray] = {}  # ms stamp -> joint state
 
     def start(self, trajectory: JointTrajectory, t_now: float):
         self.trajectory = trajectory
         self._s, self._elapsed, self._t_clock, self.clock_rate = 0.0, 0.0, float(t_now), 1.0
 
-    def trajectory_time(self, t: float | None = None) -> float:
-        """s, where along the trajectory the reference of the last tick is (module docstring).
-        ``t`` is accepted for callers that pass the tick time; the clock is the last tick's."""
+    def trajectory_time(self) -> float:
+        """s, where along the trajectory the reference of the last tick is (module docstring)."""
         return self._s
 
     def goal_time(self) -> float:
         """s, the tick time since :meth:`start` less the time held for the inputs, at the last tick."""
         return self._elapsed
 
+    def _bound_of(self, link: str, obj: str, f_bound: float) -> float:
+        """A contact's force bound: ``f_bound``, or ``restricted_link_force`` for a link outside
+        band_contact_links on anything but a cabinet part."""
+        if link not in self.band_links and not obj.startswith(RIGID_OBJECT_PREFIX):
+            return min(f_bound, self.restricted_link_force)
+        return f_bound
+
     def _force_rate(self, contacts: list[ContactInput], f_bound: float) -> float:
         """The trajectory clock's rate for these measured contacts (module docstring)."""
         if not contacts or not self.force_clock:
             return 1.0
-        excess = -math.inf  # the largest f_i - f_bound_i
-        for c in contacts:
-            bound = f_bound
-            if c.link not in self.band_links and not c.object.startswith(RIGID_OBJECT_PREFIX):
-                bound = min(bound, self.restricted_link_force)
-            excess = max(excess, c.force - bound)
+        excess = max(c.force - self._bound_of(c.link, c.object, f_bound) for c in contacts)
         band = self.force_margin * self.f_max  # f_max - f_bound: over it the reference retreats
         if excess > band:
             return -1.0
@@ -203,7 +204,7 @@ class ControllerCore:
 
     def reference(self, t: float) -> np.ndarray:
         if self.trajectory is not None:
-            return self.trajectory(self.trajectory_time(t))
+            return self.trajectory(self._s)
         return self.q_hold
 
     def aim(self, t: float, q_ref: np.ndarray) -> np.ndarray:
@@ -211,7 +212,7 @@ class ControllerCore:
         if self.trajectory is None or self.lag_time is None:
             self._lead = np.zeros(self.robot.n)
             return q_ref
-        h, s = FEEDFORWARD_WINDOW, self.trajectory_time(t)
+        h, s = FEEDFORWARD_WINDOW, self._s
         # the reference's velocity: the trajectory's, times the clock's rate (0 at the force
         # bound, -1 retreating)
         v = self.clock_rate * (self.trajectory(s + h) - q_ref) / h  # q_ref is the trajectory at s
@@ -254,8 +255,8 @@ class ControllerCore:
             self.q_hold = self.q_cmd.copy()
         finite = bool(np.isfinite(q).all())
         f_bound = self.f_max * (1.0 - self.force_margin)
-        self._advance_clock(t, bool(hold_reason) or contacts is None or not finite,
-                            self._force_rate(contacts or [], f_bound))
+        held = bool(hold_reason) or contacts is None or not finite
+        self._advance_clock(t, held, 1.0 if held else self._force_rate(contacts, f_bound))
         q_contacts = self.state_at(contacts_time) if contacts and contacts_time is not None else None
         if finite:
             self._remember(t, q)
@@ -277,9 +278,7 @@ class ControllerCore:
             if key in self._pred:
                 b += self.bias_rate * ((term.force - self._pred[key]) - b)
             bias[key] = b
-            term.f_max = f_bound - max(0.0, b)
-            if key[0] not in self.band_links and not key[1].startswith(RIGID_OBJECT_PREFIX):
-                term.f_max = min(term.f_max, self.restricted_link_force)
+            term.f_max = self._bound_of(key[0], key[1], f_bound - max(0.0, b))
         self._bias = bias  # contacts that ended are forgotten
         res = self.law.command(q, self.q_cmd, self.aim(t, q_ref), terms, f_bound)
         self._pred = ({k: float(f) for k, f in zip(keys, res.f_pred)} if len(res.f_pred) == len(keys) else {})
