@@ -9,7 +9,6 @@ import threading
 import time
 
 import numpy as np
-import pytest
 from geometry_msgs.msg import Point, Vector3
 from std_msgs.msg import Float64MultiArray
 
@@ -96,10 +95,10 @@ def test_fuzzed_inputs_never_stall_or_break_the_command_stream(probe, launch):
     _fuzz(probe, launch, HANDLED)
 
 
-@pytest.mark.xfail(strict=False, reason="known weakness (README): a phantom contact far above the bound "
-                   "(clamped to 200 N) or 200 contacts merged per link can still take 8-30 ms per tick "
-                   "(QP iterations, admission): over a loaded machine the stream can stall")
 def test_fuzzed_heavy_contacts_never_stall_the_command_stream(probe, launch):
+    """A phantom contact far above the bound (clamped to 200 N) and 200 contacts (merged per
+    link): once an xfail, when the first cost 20-1000 ms a tick (a wound-up model bias)
+    and the second 8-30 ms (solver iterations, a scalar admission)."""
     _fuzz(probe, launch, ["huge force", "200 contacts"], goals=False)
 
 
@@ -139,9 +138,13 @@ def _fuzz(probe, launch, cases, goals=True):
         assert any("merged" in m for m in messages["200 contacts"]), messages["200 contacts"]
     if goals:
         _bad_goals(probe, status, far)
-        tracked.join(60)
-        assert results["tracked"] is not None and results["tracked"].error_code != RES.SUCCESS
-    _check_stream(cmds, sim, ctl)
+    else:  # a short goal where the arm is preempts the tracked one
+        q_now = list(status[-1].q)
+        res = _send(probe, trajectory_msg(R.joint_names, [0.0, 0.5], [q_now, q_now]), 120.0)
+        assert res is not None and res.error_code != RES.INVALID_GOAL, res and res.message
+    tracked.join(60)
+    assert results["tracked"] is not None and results["tracked"].error_code != RES.SUCCESS
+    _check_stream(cmds, sim, ctl, min_commands=250 * len(cases))
 
 
 def _bad_goals(probe, status, far):
@@ -173,10 +176,10 @@ def _bad_goals(probe, status, far):
     assert res_big is not None and res_big.error_code != RES.INVALID_GOAL, res_big.message
 
 
-def _check_stream(cmds, sim, ctl):
+def _check_stream(cmds, sim, ctl, min_commands):
     # the command stream: finite, inside the limits and the step bound, no state unanswered
     Q = np.array([c.data for c in list(cmds)])
-    assert len(Q) > 1000 and np.all(np.isfinite(Q))
+    assert len(Q) > min_commands and np.all(np.isfinite(Q))
     assert np.all(Q >= R.q_min - 1e-9) and np.all(Q <= R.q_max + 1e-9)
     assert np.all(np.abs(np.diff(Q, axis=0)) <= R.dq_max * 1e-3 + 1e-9)
     sim.stop(timeout=30.0)  # its summary is printed on a clean exit; a loaded machine is slow

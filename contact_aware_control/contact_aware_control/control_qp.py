@@ -54,6 +54,7 @@ class QPResult:
     message: str
     solve_time: float       # s, wall time of assembly + solve
     slack: float = 0.0
+    iterations: int = 0     # the solver's inner iterations this tick, over both solves
 
 
 @dataclass
@@ -168,19 +169,27 @@ def command_box(q_cmd, dq_max_tick, q_min, q_max):
 # ------------------------------------------------------------------------------ solver
 class ContactAwareQP:
     def __init__(self, Kq, q_min, q_max, dq_max_tick, *, eps=1e-4, w_slack=100.0,
-                 w_slack_linear=100.0, f_release=0.5, max_iter=50, max_iter_in=20):
-        """``max_iter`` and ``max_iter_in`` bound proxsuite's outer and inner iterations, and so
-        the tick's time: a well-posed tick takes 1-3 outer iterations (at most 12 seen in a band
-        push), while an input inconsistent with the model (a contact force that does not answer
-        the arm's motion, e.g. a phantom 50 N contact) took up to 1269 iterations and seconds
-        with proxsuite's defaults (1000 / 1500); with 50 / 20 such ticks take at most 8-30 ms and
-        end in a solution or the hold fallback, and the band push is unchanged."""
+                 w_slack_linear=100.0, f_release=0.5, max_iter=20, max_iter_in=10,
+                 relaxed_max_iter=50, relaxed_max_iter_in=20):
+        """``max_iter`` and ``max_iter_in`` bound proxsuite's outer and inner iterations of the
+        first solve, ``relaxed_max_iter`` and ``relaxed_max_iter_in`` those of the relaxed
+        retry, and so the tick's time. With proxsuite's defaults (1000 / 1500) an input
+        inconsistent with the model (a phantom contact whose force does not answer the arm's
+        motion) took up to 1269 iterations and seconds. Measured on the closed-loop scenes of
+        ``test_closed_loop_core`` (band push, rigid contact, band and wall; 25 000 ticks): a
+        well-posed first solve takes at most 14 iterations, and the few first solves that ran
+        to 50 / 20 (500-750 iterations) failed anyway, their relaxed retry then solving in 8-26
+        iterations and up to 21 outer ones. So the first solve gets 20 / 10 (at most about 220
+        iterations) and the retry 50 / 20; with 200 merged phantom contacts a tick takes
+        150-350 iterations instead of 1100."""
         self.Kq = np.asarray(Kq, float)
         self.n = self.Kq.size
         self.q_min, self.q_max = np.asarray(q_min, float), np.asarray(q_max, float)
         self.dq_max_tick = np.broadcast_to(np.asarray(dq_max_tick, float), (self.n,)).copy()
         self.eps, self.w_slack, self.w_slack_linear = eps, w_slack, w_slack_linear
-        self.max_iter, self.max_iter_in, self.f_release = int(max_iter), int(max_iter_in), f_release
+        self.f_release = f_release
+        self.budget = {False: (int(max_iter), int(max_iter_in)),
+                       True: (int(relaxed_max_iter), int(relaxed_max_iter_in))}
         self._problems: dict[int, _Problem] = {}
         self._solvers: dict[int, object] = {}
         self._warm: dict[int, bool] = {}
@@ -194,8 +203,6 @@ class ContactAwareQP:
         # on a recorded tick); the problems here are well scaled, so a strict one is safe
         qp.settings.eps_primal_inf = 1e-9
         qp.settings.eps_dual_inf = 1e-9
-        qp.settings.max_iter = self.max_iter
-        qp.settings.max_iter_in = self.max_iter_in
         qp.settings.verbose = False
         qp.settings.compute_timings = False
         return qp
@@ -206,12 +213,12 @@ class ContactAwareQP:
             self._problems[m], self._solvers[m], self._warm[m] = P, self._new_solver(P), False
         return self._problems[m], self._solvers[m]
 
-    def hold(self, q_cmd, msg, t0) -> QPResult:
+    def hold(self, q_cmd, msg, t0, iterations=0) -> QPResult:
         """Fallback: the last command (clipped to the limits) with status 1. The controller core
         (``ControllerCore.tick``) holds at the measured state on any failed law, so this command
         matters only to callers of the QP alone."""
         q_hold = np.clip(np.nan_to_num(q_cmd, nan=0.0), self.q_min, self.q_max)
-        return QPResult(q_hold, q_hold.copy(), np.zeros(0), 1, msg, time.perf_counter() - t0)
+        return QPResult(q_hold, q_hold.copy(), np.zeros(0), 1, msg, time.perf_counter() - t0, 0.0, iterations)
 
     def _assemble(self, P, q, q_cmd, q_ref, contacts, f_max, relaxed, lo, hi):
         P.reset()
@@ -246,6 +253,7 @@ class ContactAwareQP:
             return self.hold(q_cmd, "command outside the joint limits", t0)
         m = len(contacts)
         P, qp = self._solver(m)
+        iters = 0
         # With several contacts the non-negativity f' >= 0 of pressing contacts can contradict
         # the contact model within the step bound (the model predicts one contact unloading while
         # another presses); the QP is then primal infeasible. The second solve drops f' >= 0 and
@@ -253,6 +261,7 @@ class ContactAwareQP:
         for relaxed in (False, True):
             if relaxed:
                 P, qp = self._solver(m, fresh=True)  # a failed solver's state is not reused
+            qp.settings.max_iter, qp.settings.max_iter_in = self.budget[relaxed]
             self._assemble(P, q, q_cmd, q_ref, contacts, f_max, relaxed, lo, hi)
             if self._warm[m] and not relaxed:
                 qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
@@ -261,6 +270,7 @@ class ContactAwareQP:
                 qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
                 qp.init(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
             qp.solve()
+            iters += qp.results.info.iter
             x = qp.results.x
             if qp.results.info.status == _SOLVED and np.isfinite(x).all():
                 break
@@ -268,12 +278,12 @@ class ContactAwareQP:
             if not m:
                 break
         else:
-            return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0)
+            return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0, iters)
         if qp.results.info.status != _SOLVED or not np.isfinite(x).all():
-            return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0)
+            return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0, iters)
         self._warm[m] = True
         b = np.minimum(np.maximum(x[P.ib], lo), hi)  # remove solver-tolerance excursions
         q_next = q_cmd + b
         f_pred = np.array([c.force for c in contacts]) + x[P.id]
         slack = float(x[P.is_].max()) if m else 0.0
-        return QPResult(q_next, q + x[P.ia], f_pred, 0, "solved", time.perf_counter() - t0, slack)
+        return QPResult(q_next, q + x[P.ia], f_pred, 0, "solved", time.perf_counter() - t0, slack, iters)

@@ -126,7 +126,8 @@ class ControllerCore:
         # delay of the contact measurement and the error of the linear contact model
         self.force_margin = float(force_margin)
         # persistent prediction error per contact (measured - predicted force), learned with an
-        # exponential average and subtracted from that contact's bound when positive
+        # exponential average and subtracted from that contact's bound when positive (never
+        # below a bound of zero)
         self.bias_rate = float(bias_rate)
         self._bias: dict[tuple[str, str], float] = {}
         self._pred: dict[tuple[str, str], float] = {}
@@ -277,6 +278,10 @@ class ControllerCore:
             b = self._bias.get(key, 0.0)
             if key in self._pred:
                 b += self.bias_rate * ((term.force - self._pred[key]) - b)
+            # at most the bound itself: a bound below zero is no force limit but an infeasible
+            # QP (a phantom contact whose force never answers the arm wound the bias up to
+            # 216 N, and every tick then ran the solver to its iteration limit, 8-30 ms)
+            b = min(b, f_bound)
             bias[key] = b
             term.f_max = self._bound_of(key[0], key[1], f_bound - max(0.0, b))
         self._bias = bias  # contacts that ended are forgotten

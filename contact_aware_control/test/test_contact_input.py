@@ -25,8 +25,11 @@ def c(link="panda_link5", p=(0.3, 0.0, 0.5), n=(0.0, 0.0, 2.0), f=1.0, k=math.in
     (c(p=(5.0, 0.0, 0.0)), "from the base"),
     (c(f=math.nan), "not a number"),
 ])
-def test_malformed_contacts_reject_the_set(contact, reason):
-    a = admit([c(), contact], LINKS, ContactLimits())
+@pytest.mark.parametrize("many", [False, True], ids=["few", "many"])
+def test_malformed_contacts_reject_the_set(contact, reason, many):
+    # "many": more than max_contacts, checked on arrays before the merge
+    good = [c(obj=f"o{i}") for i in range(20 if many else 1)]
+    a = admit(good + [contact], LINKS, ContactLimits(max_contacts=16))
     assert a.contacts is None and reason in a.rejected
 
 
@@ -50,6 +53,17 @@ def test_out_of_range_values_are_clamped_and_reported():
     assert math.isnan(a.contacts[3].stiffness)  # unknown by contract: no clamp, rigid in the QP
     assert len(a.clamped) == 3
     np.testing.assert_allclose(a.contacts[0].normal, [0, 0, 1])  # normalised
+
+
+def test_many_contacts_are_clamped_like_a_few():
+    bad = [c(f=1e9), c(f=-3.0, obj="x"), c(k=-5.0, obj="y")]
+    a = admit(bad + [c(link="panda_link3", obj=f"o{i}") for i in range(20)], LINKS,
+              ContactLimits(max_force=500.0, max_contacts=16))
+    assert len(a.clamped) == 3 and a.merged == 21  # per link: 23 objects on 2 links are too many
+    merged = {x.link: x for x in a.contacts}
+    assert merged["panda_link5"].force == pytest.approx(501.0)  # 500 + 0 + 1 N along one normal
+    assert math.isinf(merged["panda_link5"].stiffness)
+    np.testing.assert_allclose(merged["panda_link3"].normal, [0, 0, 1])  # normalised
 
 
 def test_merging_bounds_the_count_and_keeps_the_force():
