@@ -58,3 +58,23 @@ def test_two_hundred_contradicting_contacts_cost_a_bounded_number_of_iterations(
     assert np.median(iters) <= 200, np.median(iters)
     assert np.all([np.isfinite(o.q_cmd).all() for o in outs])
     assert np.all(np.abs(np.diff([o.q_cmd for o in outs], axis=0)) <= ROBOT.dq_max * 1e-3 + 1e-12)
+
+
+def test_a_qp_that_runs_out_of_iterations_holds_at_the_measured_state():
+    """The hold fallback: with one iteration allowed per solve, a tick with a contact cannot be
+    solved; the command is then the measured state (within the step bound of the last
+    command), not the last command, which can lie ahead of the arm in a contact."""
+    c = tracking_core()
+    q = ROBOT.home.copy()
+    for k in range(200):  # free space: the command runs ahead of the arm with the feedforward
+        c.tick(k * 1e-3, q, [])
+    ahead = c.q_cmd.copy()
+    assert np.abs(ahead - q).max() > 1e-3
+    c.law.qp.budget = {False: (1, 1), True: (1, 1)}
+    wall = [ContactInput("panda_link7", np.array([0.4, 0.1, 0.5]), np.array([0.0, 1.0, 0.0]), 5.0, math.inf,
+                         "cabinet/left_wall")]
+    out = c.tick(0.2, q, wall)
+    assert out.held and "QP not solved" in out.reason and out.result.iterations >= 1
+    step = ROBOT.dq_max * 1e-3
+    np.testing.assert_allclose(out.q_cmd, np.clip(q, ahead - step, ahead + step), atol=1e-12)
+    assert np.all(np.abs(out.q_cmd - q) <= np.abs(ahead - q) + 1e-12)  # towards the arm
