@@ -180,8 +180,9 @@ class ContactAwareQP:
         well-posed first solve takes at most 14 iterations, and the few first solves that ran
         to 50 / 20 (500-750 iterations) failed anyway, their relaxed retry then solving in 8-26
         iterations and up to 21 outer ones. So the first solve gets 20 / 10 (at most about 220
-        iterations) and the retry 50 / 20; with 200 merged phantom contacts a tick takes
-        150-350 iterations instead of 1100."""
+        iterations) and the retry 50 / 20; with 200 contradicting contacts merged to 10 a tick
+        takes a median of 90 and at most about 310 iterations instead of 1100
+        (``test_controller_bounds``)."""
         self.Kq = np.asarray(Kq, float)
         self.n = self.Kq.size
         self.q_min, self.q_max = np.asarray(q_min, float), np.asarray(q_max, float)

@@ -280,7 +280,8 @@ class ControllerCore:
                 b += self.bias_rate * ((term.force - self._pred[key]) - b)
             # at most the bound itself: a bound below zero is no force limit but an infeasible
             # QP (a phantom contact whose force never answers the arm wound the bias up to
-            # 216 N, and every tick then ran the solver to its iteration limit, 8-30 ms)
+            # 216 N, and every tick then ran the solver to its iteration limit: a median of
+            # 22 ms a tick)
             b = min(b, f_bound)
             bias[key] = b
             term.f_max = self._bound_of(key[0], key[1], f_bound - max(0.0, b))
