@@ -191,13 +191,14 @@ def _check_stream(cmds, sim, ctl, min_commands):
 
 
 def test_a_goal_of_100000_points_does_not_stall_the_tick(probe, launch):
-    """The goal is converted in the goal receiver's process: in lockstep with a 0.3 s timeout, no
-    state waits that long for its command while a 100 000-point goal arrives. (Converted on the
-    tick's path, this goal stalled the stream for 1.5 s. A 0.1 s timeout was hit once in 11 798
-    states by a clean-clone run on a 2-core machine with other jobs running: scheduling, not
-    the goal.)"""
+    """The goal is converted in the goal receiver's process: in lockstep with a 0.8 s timeout, no
+    state waits that long for its command while a 100 000-point goal arrives. Converted on the
+    tick's path, this goal stalled the stream for 1.5 s (rclpy takes 1.0-2.7 s to convert it on
+    this 2-core machine). Shorter timeouts catch scheduling instead: 0.1 s was hit once in
+    11 798 states with other jobs running, and 0.3 s once in 12 018 states in a clean-clone run
+    (state->command p99 4 ms in that run)."""
     sim = launch("franka_sim_bridge.sim_bridge_node",
-                 {"scene": "stowing", "mode": "lockstep", "lockstep_timeout": 0.3}, name="sim")
+                 {"scene": "stowing", "mode": "lockstep", "lockstep_timeout": 0.8}, name="sim")
     ctl = launch("contact_aware_control.controller_node", {"use_sim_time": True}, name="controller",
                  args=["--ros-args", "-r", "/contacts/estimated:=/sim/contacts"])
     status = probe.record(ControllerStatus, ri.CONTROLLER_STATUS, RELIABLE)
