@@ -91,7 +91,8 @@ def _group_keys(links, objects, max_contacts):
 
 
 def merge_contacts(contacts: list[ContactInput], max_contacts: int) -> tuple[list[ContactInput], int]:
-    """Merge per (link, object), or per link, when there are more than ``max_contacts``."""
+    """Merge per (link, object), or per link, when there are more than ``max_contacts`` (for
+    callers of the merge alone; :func:`admit` merges the arrays it has already checked)."""
     if len(contacts) <= max_contacts:
         return contacts, 0
     P, N, F, K, V = (np.array([getattr(c, a) for c in contacts], float)
@@ -105,6 +106,34 @@ def _merged(P, N, F, K, V, links, objects, max_contacts):
     out = [ContactInput(links[first[j]], pos[j], nrm[j], float(f[j]), float(k[j]), objs[j], float(v[j]))
            for j in range(len(f))]
     return out, len(P) - len(out)
+
+
+def _non_finite(link):
+    return f"contact on '{link}' with a non-finite position or normal"
+
+
+def _short_normal(link, length):
+    return f"contact on '{link}' with a normal of length {length:.3g}"
+
+
+def _too_far(link, dist, limits):
+    return f"contact on '{link}' {dist:.3g} m from the base, beyond {limits.max_distance:g} m"
+
+
+def _nan_force(link):
+    return f"contact on '{link}' with a force that is not a number"
+
+
+def _negative(link, f):
+    return f"negative force {f:.3g} N on '{link}' clamped to 0"
+
+
+def _too_strong(link, f, limits):
+    return f"force {f:.3g} N on '{link}' clamped to {limits.max_force:g} N"
+
+
+def _bad_stiffness(link, k, var):
+    return f"stiffness {k:.3g} N/m (variance {var:.3g}) on '{link}' treated as rigid"
 
 
 def admit(contacts: list[ContactInput], links, limits: ContactLimits) -> Admission:
@@ -126,26 +155,25 @@ def admit(contacts: list[ContactInput], links, limits: ContactLimits) -> Admissi
         px, py, pz = (float(v) for v in c.position)
         nx, ny, nz = (float(v) for v in c.normal)
         if not all(map(math.isfinite, (px, py, pz, nx, ny, nz))):
-            return Admission(None, f"contact on '{c.link}' with a non-finite position or normal")
+            return Admission(None, _non_finite(c.link))
         nn = math.sqrt(nx * nx + ny * ny + nz * nz)
         if nn < 0.5:
-            return Admission(None, f"contact on '{c.link}' with a normal of length {nn:.3g}")
+            return Admission(None, _short_normal(c.link, nn))
         dist = math.sqrt(px * px + py * py + pz * pz)
         if dist > limits.max_distance:
-            return Admission(None, f"contact on '{c.link}' {dist:.3g} m from the base, "
-                                   f"beyond {limits.max_distance:g} m")
+            return Admission(None, _too_far(c.link, dist, limits))
         f = float(c.force)
         if math.isnan(f):
-            return Admission(None, f"contact on '{c.link}' with a force that is not a number")
+            return Admission(None, _nan_force(c.link))
         if f < 0.0:
-            clamped.append(f"negative force {f:.3g} N on '{c.link}' clamped to 0")
+            clamped.append(_negative(c.link, f))
             f = 0.0
         elif f > limits.max_force:
-            clamped.append(f"force {f:.3g} N on '{c.link}' clamped to {limits.max_force:g} N")
+            clamped.append(_too_strong(c.link, f, limits))
             f = limits.max_force
         k, var = float(c.stiffness), float(c.stiffness_variance)
         if k <= 0 or var < 0:  # nan is "unknown" (rigid) by the message's contract, not an error
-            clamped.append(f"stiffness {k:.3g} N/m (variance {var:.3g}) on '{c.link}' treated as rigid")
+            clamped.append(_bad_stiffness(c.link, k, var))
             k, var = math.inf, math.inf
         c.position = np.array((px, py, pz))
         c.normal = np.array((nx / nn, ny / nn, nz / nn))
@@ -168,26 +196,25 @@ def _admit_many(contacts: list[ContactInput], links, limits: ContactLimits) -> A
         return Admission(None, "contact positions and normals must have 3 components")
     bad = ~(np.isfinite(P).all(axis=1) & np.isfinite(N).all(axis=1))
     if bad.any():
-        return Admission(None, f"contact on '{names[int(np.argmax(bad))]}' with a non-finite position or normal")
+        return Admission(None, _non_finite(names[int(np.argmax(bad))]))
     nn = np.linalg.norm(N, axis=1)
     if (nn < 0.5).any():
         i = int(np.argmax(nn < 0.5))
-        return Admission(None, f"contact on '{names[i]}' with a normal of length {nn[i]:.3g}")
+        return Admission(None, _short_normal(names[i], nn[i]))
     dist = np.linalg.norm(P, axis=1)
     if (dist > limits.max_distance).any():
         i = int(np.argmax(dist > limits.max_distance))
-        return Admission(None, f"contact on '{names[i]}' {dist[i]:.3g} m from the base, "
-                               f"beyond {limits.max_distance:g} m")
+        return Admission(None, _too_far(names[i], dist[i], limits))
     if np.isnan(F).any():
-        return Admission(None, f"contact on '{names[int(np.argmax(np.isnan(F)))]}' with a force that is not a number")
+        return Admission(None, _nan_force(names[int(np.argmax(np.isnan(F)))]))
     clamped = []
     for i in np.flatnonzero(F < 0.0)[:3]:
-        clamped.append(f"negative force {F[i]:.3g} N on '{names[i]}' clamped to 0")
+        clamped.append(_negative(names[i], F[i]))
     for i in np.flatnonzero(F > limits.max_force)[:3]:
-        clamped.append(f"force {F[i]:.3g} N on '{names[i]}' clamped to {limits.max_force:g} N")
+        clamped.append(_too_strong(names[i], F[i], limits))
     soft_bad = (K <= 0) | (V < 0)
     for i in np.flatnonzero(soft_bad)[:3]:
-        clamped.append(f"stiffness {K[i]:.3g} N/m (variance {V[i]:.3g}) on '{names[i]}' treated as rigid")
+        clamped.append(_bad_stiffness(names[i], K[i], V[i]))
     F = np.clip(F, 0.0, limits.max_force)
     K, V = np.where(soft_bad, np.inf, K), np.where(soft_bad, np.inf, V)
     out, merged = _merged(P, N / nn[:, None], F, K, V, names, [c.object for c in contacts], limits.max_contacts)
