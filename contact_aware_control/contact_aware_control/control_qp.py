@@ -15,6 +15,9 @@ stays feasible when a force already exceeds the limit, e.g. after an impact):
                                                       contacts pressing with f >= f_release)
           s <= max(0, f - f_max)                      a contact at or above its bound is
                                                       released, never pushed: f' <= f
+          sum_{i in g} (f'_i - s_i) <= max(F_g, sum_{i in g} f_i)
+                                                      load bound of a band g touching
+                                                      several links (not in the paper)
           |q_cmd' - q_cmd| <= dq_max                  step bound (per tick)
           q_min <= q_cmd' <= q_max                    joint position limits
 
@@ -43,6 +46,7 @@ class ContactTerm:
     force: float            # measured normal force f_i (N)
     compliance: float = 0.0  # c_i = 1/Kc_i (m/N), 0 = rigid
     f_max: float | None = None  # this contact's bound (N); None = the QP's f_max
+    group: str = ""          # the deformable object (band) of the contact; "" = none
 
 
 @dataclass
@@ -61,6 +65,7 @@ class QPResult:
 class _Problem:
     n: int
     m: int
+    ng: int = 0  # load-bound rows (bands touching several links)
     H: np.ndarray = field(init=False)
     g: np.ndarray = field(init=False)
     A: np.ndarray = field(init=False)
@@ -78,10 +83,11 @@ class _Problem:
         self.g = np.zeros(self.nx)
         self.A = np.zeros((n + m, self.nx))
         self.b = np.zeros(n + m)
-        # inequality rows: command box (n), force bound (m), slack >= 0 (m)
-        self.C = np.zeros((n + 2 * m, self.nx))
-        self.l = np.full(n + 2 * m, -1e20)
-        self.u = np.full(n + 2 * m, 1e20)
+        # inequality rows: command box (n), force bound (m), slack >= 0 (m), load bound (ng)
+        rows = n + 2 * m + self.ng
+        self.C = np.zeros((rows, self.nx))
+        self.l = np.full(rows, -1e20)
+        self.u = np.full(rows, 1e20)
         self.C[:n, self.ib] = np.eye(n)
         # flat indices of the diagonals the pieces add to (no identity matrix built per tick)
         self.diag_a = np.arange(0, n) * (self.nx + 1)
@@ -159,6 +165,39 @@ def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_rel
     P.g[P.is_] += w_slack_linear
 
 
+def load_groups(contacts) -> list[list[int]]:
+    """The contacts of each band that touches more than one link (``ContactTerm.group``)."""
+    groups: dict[str, list[int]] = {}
+    for i, c in enumerate(contacts):
+        if c.group:
+            groups.setdefault(c.group, []).append(i)
+    return [ix for ix in groups.values() if len(ix) > 1]
+
+
+def add_load_bound(P: _Problem, contacts, groups, f_max):
+    """Inequalities sum_{i in g} (f_i + d_i - s_i) <= max(F_g, sum_{i in g} f_i), one per band g
+    that touches several links, with ``F_g`` the smallest bound of its contacts.
+
+    A band's load is not tied to the links that carry it: it slides along the arm (the hand's
+    share of 15 N went onto link 7, which then held 19.5 N against f_max 15 N in a trial). The
+    per-contact bound f'_i <= f_max holds whatever the band does only if the band's whole load
+    does, because all of it can end up on one link. A band already above it may keep its load
+    but not add to it (as the per-contact cap ``f' <= f``); the contacts' slacks, capped in the
+    first solve and costed in the retry, are the rows' slack too."""
+    n, m = P.n, P.m
+    for k, ix in enumerate(groups):
+        row = n + 2 * m + k
+        P.C[row, :] = 0.0
+        total, bound = 0.0, f_max
+        for i in ix:
+            P.C[row, 2 * n + i] = 1.0
+            P.C[row, 2 * n + m + i] = -1.0
+            total += contacts[i].force
+            if contacts[i].f_max is not None:
+                bound = min(bound, contacts[i].f_max)
+        P.u[row] = max(0.0, bound - total)
+
+
 def command_box(q_cmd, dq_max_tick, q_min, q_max):
     """Bounds on b from the step bound |b| <= dq_max and the joint limits q_min <= q_cmd + b <= q_max."""
     lo = np.maximum(-dq_max_tick, q_min - q_cmd)
@@ -191,9 +230,10 @@ class ContactAwareQP:
         self.f_release = f_release
         self.budget = {False: (int(max_iter), int(max_iter_in)),
                        True: (int(relaxed_max_iter), int(relaxed_max_iter_in))}
-        self._problems: dict[int, _Problem] = {}
-        self._solvers: dict[int, object] = {}
-        self._warm: dict[int, bool] = {}
+        # one problem, solver and warm-start flag per shape (contacts, load-bound rows)
+        self._problems: dict[tuple, _Problem] = {}
+        self._solvers: dict[tuple, object] = {}
+        self._warm: dict[tuple, bool] = {}
 
     def _new_solver(self, P):
         qp = proxsuite.proxqp.dense.QP(P.nx, P.A.shape[0], P.C.shape[0])
@@ -208,11 +248,11 @@ class ContactAwareQP:
         qp.settings.compute_timings = False
         return qp
 
-    def _solver(self, m, fresh=False):
-        if m not in self._solvers or fresh:
-            P = self._problems.get(m) or _Problem(self.n, m)
-            self._problems[m], self._solvers[m], self._warm[m] = P, self._new_solver(P), False
-        return self._problems[m], self._solvers[m]
+    def _solver(self, shape, fresh=False):
+        if shape not in self._solvers or fresh:
+            P = self._problems.get(shape) or _Problem(self.n, *shape)
+            self._problems[shape], self._solvers[shape], self._warm[shape] = P, self._new_solver(P), False
+        return self._problems[shape], self._solvers[shape]
 
     def hold(self, q_cmd, msg, t0, iterations=0) -> QPResult:
         """Fallback: the last command (clipped to the limits) with status 1. The controller core
@@ -221,12 +261,13 @@ class ContactAwareQP:
         q_hold = np.clip(np.nan_to_num(q_cmd, nan=0.0), self.q_min, self.q_max)
         return QPResult(q_hold, q_hold.copy(), np.zeros(0), 1, msg, time.perf_counter() - t0, 0.0, iterations)
 
-    def _assemble(self, P, q, q_cmd, q_ref, contacts, f_max, relaxed, lo, hi):
+    def _assemble(self, P, q, q_cmd, q_ref, contacts, groups, f_max, relaxed, lo, hi):
         P.reset()
         add_tracking(P, q_cmd, q_ref)
         add_smoothing(P, self.eps)
         add_contact_dynamics(P, self.Kq, q, q_cmd, contacts)
         add_force_bound(P, contacts, f_max, self.w_slack, self.w_slack_linear, self.f_release, relaxed)
+        add_load_bound(P, contacts, groups, f_max)
         P.l[:self.n], P.u[:self.n] = lo, hi
 
     def solve(self, q, q_cmd, q_ref, contacts: list[ContactTerm], f_max: float) -> QPResult:
@@ -253,7 +294,9 @@ class ContactAwareQP:
         if (lo > hi + 1e-12).any():
             return self.hold(q_cmd, "command outside the joint limits", t0)
         m = len(contacts)
-        P, qp = self._solver(m)
+        groups = load_groups(contacts)
+        shape = (m, len(groups))
+        P, qp = self._solver(shape)
         iters = 0
         # With several contacts the non-negativity f' >= 0 of pressing contacts can contradict
         # the contact model within the step bound (the model predicts one contact unloading while
@@ -261,10 +304,10 @@ class ContactAwareQP:
         # the cap on the slack (the force bound keeps its slack) rather than holding the arm.
         for relaxed in (False, True):
             if relaxed:
-                P, qp = self._solver(m, fresh=True)  # a failed solver's state is not reused
+                P, qp = self._solver(shape, fresh=True)  # a failed solver's state is not reused
             qp.settings.max_iter, qp.settings.max_iter_in = self.budget[relaxed]
-            self._assemble(P, q, q_cmd, q_ref, contacts, f_max, relaxed, lo, hi)
-            if self._warm[m] and not relaxed:
+            self._assemble(P, q, q_cmd, q_ref, contacts, groups, f_max, relaxed, lo, hi)
+            if self._warm[shape] and not relaxed:
                 qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
                 qp.update(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
             else:
@@ -275,14 +318,14 @@ class ContactAwareQP:
             x = qp.results.x
             if qp.results.info.status == _SOLVED and np.isfinite(x).all():
                 break
-            self._warm[m] = False
+            self._warm[shape] = False
             if not m:
                 break
         else:
             return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0, iters)
         if qp.results.info.status != _SOLVED or not np.isfinite(x).all():
             return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0, iters)
-        self._warm[m] = True
+        self._warm[shape] = True
         b = np.minimum(np.maximum(x[P.ib], lo), hi)  # remove solver-tolerance excursions
         q_next = q_cmd + b
         f_pred = np.array([c.force for c in contacts]) + x[P.id]

@@ -53,6 +53,11 @@ class ContactInput:
 
 FEEDFORWARD_WINDOW = 0.05  # s, the reference velocity's forward difference
 RIGID_OBJECT_PREFIX = "cabinet/"  # the scene's rigid parts (scene_builder.CABINET_PREFIX)
+
+
+def is_band(obj: str) -> bool:
+    """A named object that is not a rigid cabinet part: a deformable band."""
+    return bool(obj) and not obj.startswith(RIGID_OBJECT_PREFIX)
 MIN_COMPLIANCE = 1e-5  # m/N: "rigid" is 100 kN/m, which keeps several rigid contacts well posed
 STATE_HISTORY = 50  # joint states kept by stamp (ticks) for the contact delay
 
@@ -87,9 +92,13 @@ class TickOutput:
 class ControllerCore:
     def __init__(self, robot: RobotConfig, *, law="qp", rate=1000.0, velocity_scale=1.0,
                  f_max=10.0, force_margin=0.05, eps=1e-4, bias_rate=0.01, velocity_feedforward=True,
-                 restricted_link_force=2.0, stiffness_confidence=2.0, model: RobotModel | None = None,
-                 **law_kw):
+                 restricted_link_force=2.0, stiffness_confidence=2.0, band_load_bound=True,
+                 model: RobotModel | None = None, **law_kw):
         self.robot = robot
+        # A band touching several links is bounded by its whole load, not link by link: the
+        # load slides along the arm, and all of it can end up on one link
+        # (control_qp.add_load_bound). False: each contact alone, as in the paper.
+        self.band_load_bound = bool(band_load_bound)
         # The QP's contact model uses the stiff end of each estimate's interval, K + z sd(K)
         # (stiffness_estimation.stiff_end): an underestimated stiffness would let the
         # real force rise past the predicted one; an overestimated one only slows the approach.
@@ -160,10 +169,20 @@ class ControllerCore:
         return f_bound
 
     def _force_rate(self, contacts: list[ContactInput], f_bound: float) -> float:
-        """The trajectory clock's rate for these measured contacts (module docstring)."""
+        """The trajectory clock's rate for these measured contacts (module docstring): a band's
+        load over all the links it touches counts as one force against the smallest of their
+        bounds (``control_qp.add_load_bound``)."""
         if not contacts or not self.force_clock:
             return 1.0
         excess = max(c.force - self._bound_of(c.link, c.object, f_bound) for c in contacts)
+        if self.band_load_bound:
+            loads: dict[str, list[float]] = {}
+            for c in contacts:
+                if is_band(c.object):
+                    ld = loads.setdefault(c.object, [0.0, f_bound])
+                    ld[0] += c.force
+                    ld[1] = min(ld[1], self._bound_of(c.link, c.object, f_bound))
+            excess = max([excess] + [total - bound for total, bound in loads.values()])
         band = self.force_margin * self.f_max  # f_max - f_bound: over it the reference retreats
         if excess > band:
             return -1.0
@@ -285,6 +304,8 @@ class ControllerCore:
             b = min(b, f_bound)
             bias[key] = b
             term.f_max = self._bound_of(key[0], key[1], f_bound - max(0.0, b))
+            if self.band_load_bound and is_band(key[1]):
+                term.group = key[1]
         self._bias = bias  # contacts that ended are forgotten
         res = self.law.command(q, self.q_cmd, self.aim(t, q_ref), terms, f_bound)
         self._pred = ({k: float(f) for k, f in zip(keys, res.f_pred)} if len(res.f_pred) == len(keys) else {})

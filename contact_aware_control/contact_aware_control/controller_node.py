@@ -72,7 +72,8 @@ class ControllerNode(Node):
                                    force_margin=float(gp("force_margin")),
                                    velocity_feedforward=bool(gp("velocity_feedforward")),
                                    restricted_link_force=float(gp("restricted_link_force")),
-                                   stiffness_confidence=float(gp("stiffness_confidence")), **kw)
+                                   stiffness_confidence=float(gp("stiffness_confidence")),
+                                   band_load_bound=bool(gp("band_load_bound")), **kw)
         try:
             self.monitor_config = MonitorConfig(
                 goal_tolerance=float(gp("goal_tolerance")), force_tolerance=float(gp("force_tolerance")),

@@ -106,3 +106,42 @@ def test_contact_above_the_bound_is_released_not_pushed(compliance):
     assert r.f_pred[0] <= f + 1e-6
     assert r.f_pred[0] < f - 1e-3      # released
     assert Ju @ (r.q_pred - q) > 0     # out of the contact (Ju points out along the normal)
+
+
+def _ju2():
+    return np.array([0.1, -0.4, 0.05, 0.35, 0.1, 0.02, 0.05])
+
+
+@pytest.mark.parametrize("grouped", [True, False])
+def test_a_band_on_two_links_is_bounded_by_its_whole_load(grouped):
+    """Two contacts of one band (group), the reference deep into both: their sum stops at the
+    bound, where each alone would stop at the bound (twice the load). Without a group the
+    sum does go past it, so the test can tell the two apart."""
+    solver = qp()
+    q = ROBOT.home.copy()
+    q_cmd = q.copy()
+    group = "band" if grouped else ""
+    target = q - 0.3 * (_ju() + _ju2())
+    for _ in range(400):
+        terms = [ContactTerm(_ju(), 2.0, 1.0 / 300.0, group=group), ContactTerm(_ju2(), 2.0, 1.0 / 300.0, group=group)]
+        r = solver.solve(q, q_cmd, target, terms, 10.0)
+        assert r.status == 0, r.message
+        assert np.all(r.f_pred <= 10.0 + 1e-6)
+        if grouped:
+            assert r.f_pred.sum() <= 10.0 + 1e-6
+        q_cmd = r.q_cmd
+    if grouped:
+        assert r.f_pred.sum() > 9.9   # pushed up to the bound
+    else:
+        assert r.f_pred.sum() > 12.0  # each contact alone up to its bound
+
+
+def test_a_band_above_its_load_bound_does_not_add_to_it():
+    """Each contact under its own bound, their sum above it: the sum never grows."""
+    solver = qp()
+    q = ROBOT.home.copy()
+    terms = [ContactTerm(_ju(), 7.0, 1.0 / 300.0, group="band"), ContactTerm(_ju2(), 6.0, 1.0 / 300.0, group="band")]
+    q_cmd = q - (_ju() * 7.0 + _ju2() * 6.0) / ROBOT.stiffness  # at rest against both
+    r = solver.solve(q, q_cmd, q - 0.3 * (_ju() + _ju2()), terms, 10.0)
+    assert r.status == 0, r.message
+    assert r.f_pred.sum() <= 13.0 + 1e-6

@@ -81,3 +81,25 @@ def test_a_stamp_behind_the_last_one_does_not_advance_the_clock_twice():
     c.tick(0.102, q0, [])
     assert c.trajectory_time() == pytest.approx(0.102, abs=1e-9)
     assert c.goal_time() == pytest.approx(0.102, abs=1e-9)
+
+
+def _band_on(links_forces, obj="band_low"):
+    return [ContactInput(l, np.array([0.4, 0.1, 0.5 + 0.05 * i]), np.array([0.0, 0.0, -1.0]), f, 300.0, obj, 100.0)
+            for i, (l, f) in enumerate(links_forces)]
+
+
+@pytest.mark.parametrize("load_bound", [True, False])
+def test_a_band_on_two_links_waits_at_its_whole_load(load_bound):
+    """8 N on link 6 and 8 N on link 7 of one band: 16 N of load against the 14.25 N bound,
+    above f_max by more than the margin, so the reference retraces (the load can slide onto
+    one link). Two bands of 8 N each, or the rule turned off, run on."""
+    c = ControllerCore(ROBOT, law="qp", f_max=F_MAX, band_load_bound=load_bound)
+    q0 = ROBOT.home.copy()
+    c.start(JointTrajectory([0.0, 4.0], [q0, q0 + 0.2]), 0.0)
+    for i in range(300):
+        out = c.tick((i + 1) * 1e-3, q0, [] if i < 200 else _band_on([("panda_link6", 8.0), ("panda_link7", 8.0)]))
+    assert out.clock_rate == (-1.0 if load_bound else 1.0)
+    two = _band_on([("panda_link6", 8.0)]) + _band_on([("panda_link7", 8.0)], obj="band_high")
+    for i in range(300, 600):
+        out = c.tick((i + 1) * 1e-3, q0, two)
+    assert out.clock_rate == 1.0

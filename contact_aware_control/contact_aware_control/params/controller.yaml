@@ -133,6 +133,11 @@ contact_aware_controller:
     read_only: true
     validation:
       gt_eq<>: [0.0]
+  band_load_bound:
+    type: bool
+    default_value: true
+    description: "a band touching several links is bounded by its whole load (its contacts' sum), not link by link"
+    read_only: true
   max_contact_force:
     type: double
     default_value: 200.0
