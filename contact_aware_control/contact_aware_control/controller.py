@@ -212,14 +212,25 @@ class ControllerCore:
         if len(self._history) > STATE_HISTORY:
             self._history.pop(next(iter(self._history)))
 
-    def stop_tracking(self):
-        """Hold where the command is, less the feedforward's aim-ahead (holding the aimed-ahead
-        command would carry the arm past the end of its trajectory)."""
-        self.trajectory = None
+    def stop_tracking(self, q_measured=None):
+        """Hold at the reference, where the trajectory's clock stands (the goal at its end), or
+        at ``q_measured`` when given: a goal that ended blocked in a contact (STUCK, a failed
+        law, a fault) holds where the arm is, not at a reference inside the contact, against
+        which a held hand chattered along a cabinet wall at 24.9 N (f_max 20 N) for seconds
+        after its STUCK.
+
+        Not at the command less the feedforward's aim-ahead: the command is step-bounded and
+        lags the aim when the aim jumps (the clock turning from +1 to -1 turns the aim-ahead
+        round, 2 x 0.09 rad on the wrist), and a goal that ended on such a tick held 0.18 rad
+        off the arm, which then swung a finger into the bay floor at 49 N. Holding the
+        aimed-ahead command would carry the arm past the end of its trajectory."""
         if self.q_cmd is None:
             self.q_hold = None
-        else:
-            self.q_hold = np.clip(self.q_cmd - self._lead, self.robot.q_min, self.robot.q_max)
+        elif q_measured is not None and np.isfinite(q_measured).all():
+            self.q_hold = np.clip(np.asarray(q_measured, float), self.robot.q_min, self.robot.q_max)
+        elif self.trajectory is not None:
+            self.q_hold = np.clip(self.trajectory(self._s), self.robot.q_min, self.robot.q_max)
+        self.trajectory = None
         self._lead = np.zeros(self.robot.n)
 
     def reference(self, t: float) -> np.ndarray:
@@ -232,10 +243,15 @@ class ControllerCore:
         if self.trajectory is None or self.lag_time is None:
             self._lead = np.zeros(self.robot.n)
             return q_ref
+        if self.clock_rate <= 0.0:
+            # waiting or retreating at a force bound: no aim-ahead. Aiming behind a retreating
+            # reference turned the aim round at once (2 x 0.09 rad on the wrist), and the
+            # step-bounded command swung the wrist back at its velocity limit near the cabinet
+            self._lead = np.zeros(self.robot.n)
+            return q_ref
         h, s = FEEDFORWARD_WINDOW, self._s
-        # the reference's velocity: the trajectory's, times the clock's rate (0 at the force
-        # bound, -1 retreating)
-        v = self.clock_rate * (self.trajectory(s + h) - q_ref) / h  # q_ref is the trajectory at s
+        # the reference's velocity: the trajectory's, the clock running at +1
+        v = (self.trajectory(s + h) - q_ref) / h  # q_ref is the trajectory at s
         aim = _clip(q_ref + self.lag_time * v, self.robot.q_min, self.robot.q_max)
         self._lead = aim - q_ref
         return aim

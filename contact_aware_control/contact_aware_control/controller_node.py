@@ -269,7 +269,9 @@ class ControllerNode(Node):
     def _finish(self, code, message, *, t, outcome=None):
         g = self.goal
         self.goal = None
-        self.core.stop_tracking()
+        # a goal that reached its end holds at the goal; any other holds where the arm is
+        # (ControllerCore.stop_tracking): blocked in a contact, the reference lies inside it
+        self.core.stop_tracking(None if code == R.SUCCESS else self.last_q)
         o = outcome or g.monitor.end("CANCELED", message, float(np.abs(self.last_q - g.traj.goal).max()), t)
         self.goals.result(g.goal_id, error_code=int(code), message=message, final_error=o.final_error,
                           max_contact_force=o.max_contact_force, duration=o.duration,

@@ -42,7 +42,9 @@ def make_sim(scene, q_init=None):
 
 
 def run(sim, times, points, *, law="qp", f_max=8.0, extra_ticks=1500, delay=1,
-        monitor: MonitorConfig = MonitorConfig(), **kw) -> Run:
+        monitor: MonitorConfig = MonitorConfig(), stop_at_outcome=False, **kw) -> Run:
+    """``stop_at_outcome``: when the goal monitor ends the goal, the core stops tracking and
+    holds, as the controller node does (else the trajectory is tracked to the end)."""
     ctl = ControllerCore(sim.robot, law=law, f_max=f_max, **kw)
     est = ContactEstimator(ctl.model)
     traj = JointTrajectory(times, points)
@@ -61,6 +63,8 @@ def run(sim, times, points, *, law="qp", f_max=8.0, extra_ticks=1500, delay=1,
         res = ctl.tick(t, q, contacts, contacts_time=t_c)
         if out.outcome is None:
             out.outcome = goal.step(t, ctl.trajectory_time(), q, res, elapsed=ctl.goal_time())
+            if out.outcome is not None and stop_at_outcome:
+                ctl.stop_tracking(None if out.outcome.code == "SUCCESS" else q)
         sim.set_command(res.q_cmd)
         sim.step()
         out.forces.append({(c.link, c.object): c.force for c in sim.contacts()})

@@ -103,3 +103,37 @@ def test_a_band_on_two_links_waits_at_its_whole_load(load_bound):
     for i in range(300, 600):
         out = c.tick((i + 1) * 1e-3, q0, two)
     assert out.clock_rate == 1.0
+
+
+def test_a_goal_that_ends_while_the_clock_turns_round_holds_at_the_reference():
+    """The last tick of a goal turned the clock from +1 to -1 (a force above the limit): the
+    aim-ahead turned round with it, and the step-bounded command had not followed. The hold is
+    the reference itself; it once was the command less the new aim-ahead, 0.18 rad off the
+    arm on the wrist in a trial, where the arm then swung a finger into the bay floor."""
+    c = ControllerCore(ROBOT, law="qp", f_max=F_MAX)
+    q0 = ROBOT.home.copy()
+    traj = JointTrajectory([0.0, 4.0], [q0, q0 + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.2])])
+    c.start(traj, 0.0)
+    q = q0.copy()
+    for i in range(500):
+        out = c.tick((i + 1) * 1e-3, q, [])
+        q = out.q_ref.copy()  # the arm on the reference
+    assert out.q_cmd[6] - out.q_ref[6] > 0.05  # the wrist's command aims ahead
+    out = c.tick(0.501, q, wall(16.0))         # above the limit: the clock turns round
+    assert out.clock_rate == -1.0
+    c.stop_tracking()
+    np.testing.assert_allclose(c.reference(0.502), traj(c.trajectory_time()), atol=1e-12)
+    assert np.abs(c.reference(0.502) - q).max() < 0.01
+
+
+def test_a_goal_that_ends_blocked_holds_where_the_arm_is():
+    """STUCK at a wall: the reference waits inside it; the hold is the measured state, so the
+    held arm does not go on pressing."""
+    c, q0 = core()
+    drive(c, q0, [None] * 500)
+    drive(c, q0, [14.3] * 300, t0=0.5)
+    assert np.abs(c.reference(0.8) - q0).max() > 0.02  # the waiting reference is ahead of the arm
+    c.stop_tracking(q0)
+    np.testing.assert_array_equal(c.reference(0.801), q0)
+    out = c.tick(0.801, q0, wall(14.3))
+    assert np.abs(out.q_ref - q0).max() == 0.0

@@ -83,11 +83,14 @@ class PlanningScene:
         if hit is not None:  # a motion check asks for each piece's end and the next one's start
             return hit
         if key not in self._hulls:
-            sm = build_scene(self.robot, replace(self.scene, bands=[]), apply_pose_error=False)
-            for g in sm.geom_object:
-                sm.model.geom_size[g] += np.asarray(key)
-                sm.model.geom_rbound[g] += float(np.linalg.norm(key))
-                sm.model.geom_aabb[g, 3:] += np.asarray(key)
+            # the grown boxes are compiled, not written into a compiled model: MuJoCo's
+            # broadphase keeps the bounding volumes of compile time, and a box grown after it
+            # met nothing outside its nominal volume (a finger 1 cm in front of the bay floor
+            # went unslowed at 0.22 m/s and hit the real floor, 2 cm closer, at 49 N)
+            grow = 2.0 * np.asarray(key)  # Box.size is the full extent
+            grown = replace(self.scene, bands=[],
+                            boxes=[replace(b, size=np.asarray(b.size, float) + grow) for b in self.scene.boxes])
+            sm = build_scene(self.robot, grown, apply_pose_error=False)
             self._hulls[key] = (sm, mujoco.MjData(sm.model))
         sm, d = self._hulls[key]
         d.qpos[sm.qpos_adr] = np.asarray(q, float)

@@ -247,3 +247,32 @@ def test_shortcutting_shortens_a_detour_and_stops_at_its_deadline():
     late = shortcut(path, always, flat, np.random.default_rng(0), iterations=50,
                     deadline=time.perf_counter() - 1.0)
     assert len(late) == len(path)
+
+
+def test_the_grown_cabinet_meets_what_lies_within_the_uncertainty_of_a_box():
+    """A robot geom is 'near' (may touch the real cabinet) exactly when MuJoCo's own distance
+    from it to a nominal box is under the inflation: the check once grew the boxes in the
+    compiled model, whose broadphase kept the nominal bounding volumes, and met nothing
+    outside the nominal boxes (a finger 1 cm in front of the bay floor went unslowed)."""
+    import mujoco
+
+    from contact_aware_planning.planning_scene import PlanningScene
+
+    ps = PlanningScene(ROBOT, SCENE)
+    m, d = ps.model, ps.data
+    a = ROBOT.home.copy()
+    b = a.copy()
+    b[1], b[3] = 0.3, -2.0   # the wrist towards the front of the bay
+    checked = 0
+    for s in np.linspace(0.0, 1.0, 21):
+        q = a + s * (b - a)
+        ps.set_q(q)
+        dist = min(mujoco.mj_geomDistance(m, d, int(g), int(o), 0.5, None)
+                   for g in ps.sm.geom_link for o in ps.sm.geom_object)
+        if not 0.015 < dist < 0.2:
+            continue  # in contact, or too far for either inflation
+        inside = dist / np.sqrt(3) * 0.9   # a cube of this half-size fits in the distance
+        assert ps.geoms_touching_grown_cabinet(q, (inside,) * 3).size == 0, (s, dist)
+        assert ps.geoms_touching_grown_cabinet(q, (dist * 1.2,) * 3).size > 0, (s, dist)
+        checked += 1
+    assert checked >= 3
