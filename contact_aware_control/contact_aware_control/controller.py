@@ -168,21 +168,26 @@ class ControllerCore:
             return min(f_bound, self.restricted_link_force)
         return f_bound
 
+    def _in_load(self, link: str, obj: str) -> bool:
+        """Whether a contact counts in its band's load bound: a band link on a band. A
+        restricted link keeps its own small bound and stays out of it: a finger grazing the
+        band at 2 N would otherwise cap the band's whole load at 2 N (a trial's goal, reached
+        before, then ended STUCK at 1.9 N)."""
+        return self.band_load_bound and is_band(obj) and link in self.band_links
+
     def _force_rate(self, contacts: list[ContactInput], f_bound: float) -> float:
         """The trajectory clock's rate for these measured contacts (module docstring): a band's
-        load over all the links it touches counts as one force against the smallest of their
-        bounds (``control_qp.add_load_bound``)."""
+        load over the band links it touches counts as one force against the bound
+        (``control_qp.add_load_bound``)."""
         if not contacts or not self.force_clock:
             return 1.0
         excess = max(c.force - self._bound_of(c.link, c.object, f_bound) for c in contacts)
         if self.band_load_bound:
             loads: dict[str, list[float]] = {}
             for c in contacts:
-                if is_band(c.object):
-                    ld = loads.setdefault(c.object, [0.0, f_bound])
-                    ld[0] += c.force
-                    ld[1] = min(ld[1], self._bound_of(c.link, c.object, f_bound))
-            excess = max([excess] + [total - bound for total, bound in loads.values()])
+                if self._in_load(c.link, c.object):
+                    loads[c.object] = loads.get(c.object, 0.0) + c.force
+            excess = max([excess] + [total - f_bound for total in loads.values()])
         band = self.force_margin * self.f_max  # f_max - f_bound: over it the reference retreats
         if excess > band:
             return -1.0
@@ -320,7 +325,7 @@ class ControllerCore:
             b = min(b, f_bound)
             bias[key] = b
             term.f_max = self._bound_of(key[0], key[1], f_bound - max(0.0, b))
-            if self.band_load_bound and is_band(key[1]):
+            if self._in_load(key[0], key[1]):
                 term.group = key[1]
         self._bias = bias  # contacts that ended are forgotten
         res = self.law.command(q, self.q_cmd, self.aim(t, q_ref), terms, f_bound)

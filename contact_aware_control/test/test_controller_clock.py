@@ -137,3 +137,15 @@ def test_a_goal_that_ends_blocked_holds_where_the_arm_is():
     np.testing.assert_array_equal(c.reference(0.801), q0)
     out = c.tick(0.801, q0, wall(14.3))
     assert np.abs(out.q_ref - q0).max() == 0.0
+
+
+def test_a_finger_on_the_band_keeps_its_own_bound_out_of_the_band_load():
+    """8 N on link 7 and 1 N on a finger (restricted, 2 N) of one band: the band's load on its
+    band links is 8 N, well under the bound; counting the finger's 2 N bound as the band's
+    would stop the clock at 9 N."""
+    c = ControllerCore(ROBOT, law="qp", f_max=F_MAX)
+    q0 = ROBOT.home.copy()
+    c.start(JointTrajectory([0.0, 4.0], [q0, q0 + 0.2]), 0.0)
+    for i in range(300):
+        out = c.tick((i + 1) * 1e-3, q0, _band_on([("panda_link7", 8.0), ("panda_leftfinger", 1.0)]))
+    assert out.clock_rate == 1.0
