@@ -226,9 +226,9 @@ class ControllerCore:
 
         Not at the command less the feedforward's aim-ahead: the command is step-bounded and
         lags the aim when the aim jumps (the clock turning from +1 to -1 turns the aim-ahead
-        round, 2 x 0.09 rad on the wrist), and a goal that ended on such a tick held 0.18 rad
-        off the arm, which then swung a finger into the bay floor at 49 N. Holding the
-        aimed-ahead command would carry the arm past the end of its trajectory."""
+        round, 2 x 0.09 rad on the wrist), and a goal that ended on such a tick (a trial's, right
+        after a finger's impact on the bay floor) held 0.18 rad off the arm on the wrist.
+        Holding the aimed-ahead command would carry the arm past the end of its trajectory."""
         if self.q_cmd is None:
             self.q_hold = None
         elif q_measured is not None and np.isfinite(q_measured).all():

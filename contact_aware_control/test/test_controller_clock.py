@@ -109,7 +109,7 @@ def test_a_goal_that_ends_while_the_clock_turns_round_holds_at_the_reference():
     """The last tick of a goal turned the clock from +1 to -1 (a force above the limit): the
     aim-ahead turned round with it, and the step-bounded command had not followed. The hold is
     the reference itself; it once was the command less the new aim-ahead, 0.18 rad off the
-    arm on the wrist in a trial, where the arm then swung a finger into the bay floor."""
+    arm on the wrist in a trial."""
     c = ControllerCore(ROBOT, law="qp", f_max=F_MAX)
     q0 = ROBOT.home.copy()
     traj = JointTrajectory([0.0, 4.0], [q0, q0 + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.2])])
