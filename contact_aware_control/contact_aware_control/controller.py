@@ -118,7 +118,6 @@ class ControllerCore:
         # and is back on the goal when the reference stops (a central or backward difference
         # would still aim past the goal after the end, and the arm would overshoot it).
         self.lag_time = robot.damping / robot.stiffness if velocity_feedforward else None
-        self._lead = np.zeros(robot.n)  # the aim-ahead of the last tick
         self.model = model or RobotModel(robot)
         self.dq_max_tick = robot.dq_max * velocity_scale / rate
         if law not in LAWS:
@@ -236,7 +235,6 @@ class ControllerCore:
         elif self.trajectory is not None:
             self.q_hold = np.clip(self.trajectory(self._s), self.robot.q_min, self.robot.q_max)
         self.trajectory = None
-        self._lead = np.zeros(self.robot.n)
 
     def reference(self, t: float) -> np.ndarray:
         if self.trajectory is not None:
@@ -245,21 +243,15 @@ class ControllerCore:
 
     def aim(self, t: float, q_ref: np.ndarray) -> np.ndarray:
         """Where the command tracks: the reference plus the impedance lag of its velocity."""
-        if self.trajectory is None or self.lag_time is None:
-            self._lead = np.zeros(self.robot.n)
-            return q_ref
-        if self.clock_rate <= 0.0:
-            # waiting or retreating at a force bound: no aim-ahead. Aiming behind a retreating
-            # reference turned the aim round at once (2 x 0.09 rad on the wrist), and the
-            # step-bounded command swung the wrist back at its velocity limit near the cabinet
-            self._lead = np.zeros(self.robot.n)
+        # no aim-ahead while the clock waits or retreats at a force bound: aiming behind a
+        # retreating reference turned the aim round at once (2 x 0.09 rad on the wrist), and the
+        # step-bounded command swung the wrist back at its velocity limit near the cabinet
+        if self.trajectory is None or self.lag_time is None or self.clock_rate <= 0.0:
             return q_ref
         h, s = FEEDFORWARD_WINDOW, self._s
         # the reference's velocity: the trajectory's, the clock running at +1
         v = (self.trajectory(s + h) - q_ref) / h  # q_ref is the trajectory at s
-        aim = _clip(q_ref + self.lag_time * v, self.robot.q_min, self.robot.q_max)
-        self._lead = aim - q_ref
-        return aim
+        return _clip(q_ref + self.lag_time * v, self.robot.q_min, self.robot.q_max)
 
     def contact_terms(self, q, contacts: list[ContactInput], q_contacts=None) -> list[ContactTerm]:
         """Reduced Jacobians at q. Contacts measured at an earlier state ``q_contacts`` (one or
