@@ -27,6 +27,10 @@ from ompl import base as ob
 from .validity import Evaluation, StateEvaluator
 
 CACHE_SIZE = 200000  # evaluations kept per checker (one plan, one mode)
+# The change of a band's length (m) the band model makes where a link starts or stops touching
+# it within 1 mrad: the model samples the robot's surface, so a contact's onset is a step of up
+# to about 1 mm. A larger step is a jump (the band caught on a corner and let go).
+ONSET_JUMP = 5e-3
 
 
 def state_vector(state, n: int) -> np.ndarray:
@@ -80,27 +84,36 @@ class BandAwareMotionValidator(ob.MotionValidator):
             prev_q, prev_e = q, e
         return True, worst
 
-    def _continuous(self, qa, ea, qb, eb, depth) -> bool:
+    def _continuous(self, qa, ea, qb, eb, depth, onset=False) -> bool:
         """Between two checked states whose band length changes by more than 1 cm, the motion is
         bisected down to steps of 5 mrad, where a change larger than twice the largest
-        displacement of the robot's surface is a jump."""
+        displacement of the robot's surface is a jump.
+
+        Between two states whose set of touching links differs, the motion is bisected down to
+        steps of 1 mrad whatever the change of length: the band may pass over a third link in
+        between (a corner of the hand caught for a few mrad on the way from no contact to link
+        6, a 3.5 cm jump of the length that the endpoints 0.02 rad apart do not show). Within
+        that bisection (``onset``) a step of up to ``ONSET_JUMP`` beyond twice the surface's
+        displacement is a contact's onset, not a jump."""
         if not (ea.bands and eb.bands):
             return True
+        step = float(np.linalg.norm(qb - qa))
+        relink = any(set(sa.contact_links) != set(sb.contact_links) for sa, sb in zip(ea.bands, eb.bands))
+        onset = onset or relink
         dl = float(np.max(np.abs(eb.lengths - ea.lengths)))
-        if dl <= 1e-4:
+        if dl <= 1e-4 and not relink:
             return True
         ps = self.checker.ev.ps
         Pa, Pb = ps.surface_points(qa), ps.surface_points(qb)  # cached: just evaluated
         disp = float(np.max(np.linalg.norm(Pb - Pa, axis=1)))
-        step = float(np.linalg.norm(qb - qa))
-        if dl <= 2.0 * disp + 1e-4 and (dl <= 1e-2 or step <= 5e-3):
+        if not relink and dl <= 2.0 * disp + 1e-4 and (dl <= 1e-2 or step <= 5e-3):
             return True
         if step < 1e-3 or depth > 12:
-            return dl <= 2.0 * disp + 1e-4
+            return dl <= 2.0 * disp + (ONSET_JUMP if onset else 1e-4)
         qm = 0.5 * (qa + qb)
         em = self.checker.evaluation(qm)
-        return em.valid and self._continuous(qa, ea, qm, em, depth + 1) and \
-            self._continuous(qm, em, qb, eb, depth + 1)
+        return em.valid and self._continuous(qa, ea, qm, em, depth + 1, onset) and \
+            self._continuous(qm, em, qb, eb, depth + 1, onset)
 
     def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 - OMPL's name
         return self.check(state_vector(s1, self.n), state_vector(s2, self.n))[0]

@@ -223,6 +223,30 @@ def test_ompl_rrtconnect_on_the_band_aware_objects_gives_a_valid_band_path(plann
     assert not motion.check(ROBOT.home, q_bad)[0]
 
 
+
+def test_the_motion_validator_sees_a_band_caught_on_a_corner_between_its_checked_states(planner):
+    """Two motions from an OMPL RRTConnect path (band sides ABOVE, BELOW). On the first the band
+    of the lower side starts touching the hand: its length steps by about 1 mm within 1 mrad, a
+    contact's onset, and the motion is valid. On the second the band goes from no contact to
+    link 6 by way of a corner of the hand, caught for about 4 mrad at 3.5 cm more length; the
+    validator's states 0.02 rad apart see only no contact and link 6 (on the old validator the
+    motion passed, and the test above failed on that path one run in 40)."""
+    from contact_aware_planning.ompl_objects import band_aware_space_information
+
+    sides = (ABOVE, BELOW)
+    _, _, motion = band_aware_space_information(planner.space, planner.ev, sides, no_contact=False,
+                                                resolution=planner.params.resolution)
+    onset = (np.array([0.658264, -0.682267, -0.446387, -2.187807, 0.183099, 2.151366, 0.373705]),
+             np.array([0.735927, -0.673377, -0.511628, -2.15979, 0.219546, 2.236073, 0.320374]))
+    caught = (np.array([1.581722, -0.510781, -1.318693, -1.790817, 0.418184, 3.265199, -0.564027]),
+              np.array([1.665149, -0.555682, -1.404114, -1.823825, 0.481017, 3.262016, -0.529683]))
+    ev = planner.ev
+    lengths = [ev.evaluate(q, sides).lengths[0] for q in densify(list(caught), 0.001)]
+    assert np.max(np.abs(np.diff(lengths))) > 0.02  # the jump is there, between fine states
+    assert motion.check(*onset)[0]
+    assert not motion.check(*caught)[0]
+    assert not motion.check(caught[1], caught[0])[0]
+
 def _state(si, q):
     s = si.allocState()
     for i in range(len(q)):
