@@ -300,3 +300,33 @@ def test_the_grown_cabinet_meets_what_lies_within_the_uncertainty_of_a_box():
         assert ps.geoms_touching_grown_cabinet(q, (dist * 1.2,) * 3).size > 0, (s, dist)
         checked += 1
     assert checked >= 3
+
+
+def test_the_collision_margin_counts_in_the_compiled_model():
+    """``in_collision`` sets the collision margin on the compiled model (geom_margin), as the
+    grown cabinet once set its sizes. MuJoCo's broadphase honours a margin at run time: a robot
+    closer to a nominal box than the margin, by MuJoCo's own distance, is in collision; one
+    farther is not."""
+    import mujoco
+
+    from contact_aware_planning.planning_scene import PlanningScene
+
+    margin = 0.005
+    ps, probe = PlanningScene(ROBOT, SCENE, collision_margin=margin), PlanningScene(ROBOT, SCENE, collision_margin=0.0)
+    m, d = probe.model, probe.data
+    a = ROBOT.home.copy()
+    b = a.copy()
+    b[1], b[3] = 0.3, -2.0   # the wrist towards the front of the bay
+    within = beyond = 0
+    for s in np.linspace(0.0, 1.0, 801):
+        q = a + s * (b - a)
+        probe.set_q(q)
+        dist = min(mujoco.mj_geomDistance(m, d, int(g), int(o), 0.05, None)
+                   for g in probe.sm.geom_link for o in probe.sm.geom_object)
+        if 2e-4 < dist < margin - 5e-4:
+            assert ps.in_collision(q) and not probe.in_collision(q), (s, dist)
+            within += 1
+        elif margin + 5e-4 < dist:
+            assert not ps.in_collision(q), (s, dist)
+            beyond += 1
+    assert within >= 2 and beyond >= 10
