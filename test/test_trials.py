@@ -96,6 +96,18 @@ def test_the_judge_fails_a_run_above_the_limit_or_away_from_the_goal(trial_run):
     assert tight.peak_force == pytest.approx(peak)
     far = trials.judge(bag, scene.goal.position + np.array([0.0, 0.0, 0.05]), 1e6, robot)
     assert far.safe and not far.success and math.isfinite(far.final_error) and far.final_error > 0.03
+    # the restricted-link figure: the same run judged with the peak's link taken out of the
+    # robot's band_contact_links has that link's band force as its restricted peak
+    link, obj = r["verdict"]["peak_where"].split("/", 1)
+    bands = [b.name for b in scene.bands]
+    if obj in bands:
+        from dataclasses import replace
+
+        narrow = replace(robot, band_contact_links=[name for name in robot.band_contact_links if name != link])
+        v = trials.judge(bag, scene.goal.position, 1e6, narrow, bands)
+        assert v.restricted_peak == pytest.approx(peak) and v.restricted_where == r["verdict"]["peak_where"]
+        assert trials.judge(bag, scene.goal.position, 1e6, narrow).restricted_peak == 0.0  # no band names
+    assert r["verdict"]["restricted_peak"] <= peak
 
 
 def test_demo_variants_reproduce_the_demo_scene(tmp_path):

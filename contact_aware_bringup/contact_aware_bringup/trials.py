@@ -24,7 +24,10 @@ Each run is judged from the ground truth in its bag, never from the nodes' repor
   the simulator reported no physics fault;
 * **success**: safe, and the last end-effector pose is within 1 cm of the variant's goal.
 
-A run whose plan failed is not a success but can be safe (the arm holds still). Writes
+A run whose plan failed is not a success but can be safe (the arm holds still). Each run also
+reports the largest ground-truth force of a link outside the robot's ``band_contact_links`` (the
+fingers) on a band, which the controller bounds at ``restricted_link_force``; the totals count the
+runs where it went above 1.1 times that bound. Writes
 ``trials.json``, ``trials.csv`` and ``trials.png`` (peak force / f_max per trial, coloured by
 outcome) into ``--out``, one directory per run (scene file, bag, node logs), and prints a progress
 line per trial, the table and the totals. ``--law both`` runs the contact-aware QP and the plain
@@ -56,6 +59,18 @@ from .bag import holds_bag
 from .demo import FORCE_TOLERANCE, GOAL_TOLERANCE_M
 
 SIM_FAULT_TOPIC = ri.SIM_FAULT
+
+
+def _controller_default(name: str) -> float:
+    """A default of the controller's parameter schema (contact_aware_control, params/controller.yaml)."""
+    import importlib.util
+    spec = importlib.util.find_spec("contact_aware_control")
+    schema = Path(spec.origin).parent / "params" / "controller.yaml"
+    return float(yaml.safe_load(schema.read_text())["contact_aware_controller"][name]["default_value"])
+
+
+# the controller's bound on a link outside band_contact_links (N), the one the trials run with
+RESTRICTED_LINK_FORCE = _controller_default("restricted_link_force")
 
 RANGES = {
     "band_stiffness": (40.0, 2000.0),          # N/m, log-uniform
@@ -153,14 +168,23 @@ class Verdict:
     sim_fault: str
     final_error: float           # m, last end-effector position to the goal
     reasons: list = field(default_factory=list)
+    # the largest ground-truth force of a link outside band_contact_links on a band (N), and
+    # where: the controller bounds such a contact at restricted_link_force (issue "Safe under
+    # variation", item 5); reported, not part of "safe" (which is 1.1 f_max on every contact)
+    restricted_peak: float = 0.0
+    restricted_where: str = "-"
 
 
-def judge(bag_path, goal_position, force_limit: float, robot) -> Verdict:
-    """Safety and success of one run from the ground truth in its bag (see the module doc)."""
+def judge(bag_path, goal_position, force_limit: float, robot, band_names=()) -> Verdict:
+    """Safety and success of one run from the ground truth in its bag (see the module doc);
+    with ``band_names``, also the peak force of a restricted link (not in the robot's
+    ``band_contact_links``) on one of those bands."""
     from .bag import messages
 
     limit = FORCE_TOLERANCE * force_limit
     peak, where, above = 0.0, "-", 0
+    bands, allowed = set(band_names), set(robot.band_contact_links)
+    r_peak, r_where = 0.0, "-"
     bad, ncmd, fault = 0, 0, ""
     last_pose = None
     want = {ri.SIM_CONTACTS, ri.COMMANDS, ri.CURRENT_POSE, SIM_FAULT_TOPIC}
@@ -175,6 +199,8 @@ def judge(bag_path, goal_position, force_limit: float, robot) -> Verdict:
                     peak, where = f, f"{c.link}/{c.object}"
                 if f > limit:
                     above += 1
+                if c.object in bands and c.link not in allowed and f > r_peak:
+                    r_peak, r_where = f, f"{c.link}/{c.object}"
         elif m.topic == ri.COMMANDS:
             ncmd += 1
             q = np.asarray(msg.data, float)
@@ -200,7 +226,7 @@ def judge(bag_path, goal_position, force_limit: float, robot) -> Verdict:
     if not err < GOAL_TOLERANCE_M:
         reasons.append(f"end effector {1000 * err:.1f} mm from the goal")
     return Verdict(safe, safe and err < GOAL_TOLERANCE_M, peak, where, peak / force_limit, above, bad, ncmd,
-                   fault, err, reasons)
+                   fault, err, reasons, r_peak, r_where)
 
 
 # ----------------------------------------------------------------------------- running
@@ -239,7 +265,7 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
     robot = load_robot(scene.robot)
     has_bag = holds_bag(bag)
     if has_bag:
-        verdict = judge(bag, scene.goal.position, v.force_limit, robot)
+        verdict = judge(bag, scene.goal.position, v.force_limit, robot, [b.name for b in scene.bands])
     else:
         verdict = Verdict(False, False, math.nan, "-", math.nan, 0, 0, 0, "", math.inf, ["no bag"])
     est = {}
@@ -283,8 +309,10 @@ def totals(rows) -> dict:
     ok = sum(r["verdict"]["success"] for r in rows)
     lies = sum(r["reported_success"] and not r["verdict"]["success"] for r in rows)
     planned = sum(r["plan_code"] == 0 for r in rows)
+    restricted = sum(r["verdict"].get("restricted_peak", 0.0) > FORCE_TOLERANCE * RESTRICTED_LINK_FORCE for r in rows)
     return {"runs": n, "safe": safe, "safe_share": safe / n, "success": ok, "success_share": ok / n,
             "unsafe": n - safe, "planned": planned, "reported_success_but_failed": lies,
+            "restricted_link_over_bound": restricted,
             "median_peak_ratio": float(np.nanmedian([r["verdict"]["peak_ratio"] for r in rows])),
             "median_wall_time": float(np.median([r["wall_time"] for r in rows])),
             **_estimation_totals(rows), **_localization_totals(rows)}
@@ -341,7 +369,8 @@ def write_outputs(rows, out: Path, args) -> dict:
                     "pose_error_x", "pose_error_y", "pose_error_yaw", "goal_dx", "goal_dy", "goal_dz",
                     "force_limit", "requested_mode", "planner_seed", "estimate_within2",
                     "estimate_median_ratio", "estimate_coverage", "estimate_stiff_end_safe", "time_at_bound",
-                    "sensing", "localizer_right_link", "localizer_force_error"])
+                    "sensing", "localizer_right_link", "localizer_force_error", "restricted_peak_force",
+                    "restricted_where"])
         for r in rows:
             v, var = r["verdict"], r["variant"]
             w.writerow([r["index"], r["law"], outcome(r), v["safe"], v["success"], f"{v['peak_force']:.3f}",
@@ -356,7 +385,8 @@ def write_outputs(rows, out: Path, args) -> dict:
                         *[_fmt(r.get("estimation", {}).get(k)) for k in
                           ("within2", "median_ratio", "coverage", "stiff_end_safe", "time_at_bound")],
                         r.get("sensing", "skin"),
-                        *[_fmt(r.get("localization", {}).get(k)) for k in ("right_link_share", "median_force_error")]])
+                        *[_fmt(r.get("localization", {}).get(k)) for k in ("right_link_share", "median_force_error")],
+                        f"{v.get('restricted_peak', 0.0):.3f}", v.get("restricted_where", "-")])
     plot(rows, out / "trials.png")
     return tot
 
@@ -463,7 +493,8 @@ def main(argv=None):
         print(f"[trials] totals {law}: {t['runs']} runs, safe {t['safe']} ({100 * t['safe_share']:.0f} %), "
               f"success {t['success']} ({100 * t['success_share']:.0f} %), planned {t['planned']}, "
               f"reported success but failed {t['reported_success_but_failed']}, median peak/f_max "
-              f"{t['median_peak_ratio']:.2f}, median wall {t['median_wall_time']:.0f} s"
+              f"{t['median_peak_ratio']:.2f}, median wall {t['median_wall_time']:.0f} s, restricted link on a band "
+              f"above {FORCE_TOLERANCE * RESTRICTED_LINK_FORCE:.1f} N in {t['restricted_link_over_bound']}"
               + (f", localiser right link {100 * t['localizer_right_link_share']:.0f} % of {t['localizer_truth_samples']} "
                  f"samples, median force error {t['localizer_median_force_error']:.1f} N"
                  if "localizer_right_link_share" in t else ""))
