@@ -53,24 +53,17 @@ import numpy as np
 import yaml
 
 from contact_aware_common import ros_interface as ri
-from contact_aware_common.config import load_robot, load_scene, resolve_config_file
+from contact_aware_common.config import load_params_file, load_robot, load_scene, resolve_config_file
+from contact_aware_common.parameters import effective
 
 from .bag import holds_bag
 from .demo import FORCE_TOLERANCE, GOAL_TOLERANCE_M
 
 SIM_FAULT_TOPIC = ri.SIM_FAULT
-
-
-def _controller_default(name: str) -> float:
-    """A default of the controller's parameter schema (contact_aware_control, params/controller.yaml)."""
-    import importlib.util
-    spec = importlib.util.find_spec("contact_aware_control")
-    schema = Path(spec.origin).parent / "params" / "controller.yaml"
-    return float(yaml.safe_load(schema.read_text())["contact_aware_controller"][name]["default_value"])
-
-
-# the controller's bound on a link outside band_contact_links (N), the one the trials run with
-RESTRICTED_LINK_FORCE = _controller_default("restricted_link_force")
+# the controller's bound on a link outside band_contact_links (N), as the trials' runs start it:
+# the demo's parameters file, else the controller's schema default
+RESTRICTED_LINK_FORCE = float(effective(load_params_file("stowing")[1], "contact_aware_controller",
+                                        "restricted_link_force", "contact_aware_control", "controller"))
 
 RANGES = {
     "band_stiffness": (40.0, 2000.0),          # N/m, log-uniform
