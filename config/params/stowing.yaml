@@ -30,4 +30,5 @@ contact_aware_planner:
     collision_margin: 0.03       # m, covers the cabinet's pose error
     impact_distance: [0.06, 0.06, 0.01]   # m, the cabinet's pose uncertainty: impact-safe speed within it
     impact_force: 15.0           # N, = the controller's force_limit
+    band_force_limit: 15.0       # N, = the controller's force_limit: a band's load in the band model along a plan
     transition_reaction_time: 0.003

@@ -191,7 +191,7 @@ def start_processes(a, scene, run_dir):
                         ("velocity_scale", a.velocity_scale),
                         ("impact_distance", None if a.impact_distance is None else
                          [a.impact_distance, a.impact_distance, 0.01 if a.impact_distance else 0.0]),
-                        ("impact_force", a.force_limit_option)):
+                        ("impact_force", a.force_limit_option), ("band_force_limit", a.force_limit_option)):
         if value is not None:
             pp[name] = value
     procs.append(NodeProcess("contact_aware_planning.planner_node", pp, name="planner",

@@ -15,6 +15,16 @@ its weight is the 3-D distance, and scipy's Dijkstra (``csgraph.dijkstra``) find
 The path's interior vertices are the contacts: the link they belong to, the point, the normal
 (force on the robot: the sum of the unit vectors to the two neighbours, pointing away from the
 robot) and ``dL/dq`` from the point Jacobians, ``dL/dq = sum_k u_k^T (J_{k+1} - J_k)``.
+
+With the band's axial stiffness ``k`` and free (unstretched) length ``L_free`` the state also
+carries the band's force on the robot, for a frictionless string: the tension
+``T = k max(0, L - L_free)`` is the same along the band, and a contact where the band turns
+from direction ``u`` to ``v`` (unit vectors to the two neighbours) is pressed with
+``T |u + v|``. The band's *load* is the sum over its contacts, ``T sum_k |u_k + v_k|``, taken in
+the band's rest plane (``s``, ``h``): the nodes are surface points at different depths, and a
+real band does not hold the zig-zag of the 3-D polyline across its plane; it slides to the
+planar wrap. The paper's model has only the length; the load is what the controller's force
+bound ``f' <= f_max`` will meet when the robot follows the plan (README, "The planner").
 """
 from __future__ import annotations
 
@@ -39,6 +49,8 @@ class BandState:
     contact_normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     contact_index: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # surface point ids
     deformation: np.ndarray = field(default_factory=lambda: np.zeros(3))         # d_b, unit (0 if none)
+    tension: float = 0.0         # N, T = k max(0, L - L_free) (0 without a stiffness)
+    load: float = 0.0            # N, T sum_k |u_k + v_k| in the band's plane: its force on the robot
 
     @property
     def stretch(self) -> float:
@@ -51,9 +63,12 @@ class BandState:
 
 
 class BandModel:
-    def __init__(self, b0, b1, max_length, radius=0.004, up=(0.0, 0.0, 1.0)):
+    def __init__(self, b0, b1, max_length, radius=0.004, up=(0.0, 0.0, 1.0), stiffness=0.0, free_length=0.0):
+        """``stiffness`` (N/m, axial, whole band) and ``free_length`` (m, unstretched): the
+        tension and load of the states; 0 (the default) leaves both at 0."""
         self.b0, self.b1 = np.asarray(b0, float), np.asarray(b1, float)
         self.max_length, self.radius = float(max_length), float(radius)
+        self.stiffness, self.free_length = float(stiffness), float(free_length)
         axis = self.b1 - self.b0
         self.L0 = float(np.linalg.norm(axis))
         self.e_s = axis / self.L0
@@ -71,7 +86,8 @@ class BandModel:
     def evaluate(self, points, point_link, link_names, mode, *, robot_side=-1.0) -> BandState:
         """``points``: robot surface (N x 3); ``robot_side``: sign of the robot base's side of
         the rest plane (points on the other side have crossed it)."""
-        state = BandState(self.L0, self.L0, self.max_length, np.vstack([self.b0, self.b1]))
+        state = BandState(self.L0, self.L0, self.max_length, np.vstack([self.b0, self.b1]),
+                          tension=self.stiffness * max(0.0, self.L0 - self.free_length))
         if mode not in (ABOVE, BELOW):
             return state
         cross = ((points - self.b0) @ self.e_n) * robot_side
@@ -137,4 +153,20 @@ class BandModel:
         state.contact_normals = np.array(normals).reshape(-1, 3)
         d = -state.contact_normals.sum(axis=0)
         state.deformation = d / np.linalg.norm(d) if np.linalg.norm(d) > 0 else d
+        if self.stiffness > 0:
+            state.tension = self.stiffness * max(0.0, state.length - self.free_length)
+            state.load = state.tension * planar_turning(np.column_stack([(path - self.b0) @ self.e_s,
+                                                                         (path - self.b0) @ self.e_h]))
         return state
+
+
+def planar_turning(path2) -> float:
+    """``sum_k |u_k + v_k|`` over the interior vertices of a 2-D polyline (u_k, v_k: unit vectors
+    from vertex k to its neighbours); times the tension, the string's total force on what it
+    wraps. Coincident vertices (the same point at two depths) add nothing."""
+    seg = np.diff(np.asarray(path2, float), axis=0)
+    n = np.linalg.norm(seg, axis=1)
+    seg = seg[n > 1e-9] / n[n > 1e-9, None]
+    if len(seg) < 2:
+        return 0.0
+    return float(np.sum(np.linalg.norm(seg[1:] - seg[:-1], axis=1)))

@@ -40,10 +40,11 @@ def test_defaults_agree_between_the_nodes_and_the_demo():
     _, params = load_params_file("stowing")
     for node, key in (("contact_aware_controller", "force_limit"), ("contact_aware_planner", "velocity_scale"),
                       ("contact_aware_planner", "collision_margin"), ("contact_aware_planner", "impact_force"),
-                      ("franka_sim_bridge", "lockstep_timeout")):
+                      ("contact_aware_planner", "band_force_limit"), ("franka_sim_bridge", "lockstep_timeout")):
         default = P.load_schema(P.schema_file(*SCHEMAS[node]))[1][key].default
         assert params[node][key] == default, (node, key)
     assert params["contact_aware_planner"]["impact_force"] == params["contact_aware_controller"]["force_limit"]
+    assert params["contact_aware_planner"]["band_force_limit"] == params["contact_aware_controller"]["force_limit"]
 
 
 

@@ -60,7 +60,8 @@ class PlanResult:
 class ReachPlanner:
     def __init__(self, robot: RobotConfig, scene: SceneConfig, params: BiTRRTParams | None = None,
                  velocity_scale=0.5, collision_margin=0.005, impact_distance=(0.06, 0.06, 0.01),
-                 impact_force=10.0, impact_impedance=1100.0, transition_reaction_time=0.003):
+                 impact_force=10.0, impact_impedance=1100.0, transition_reaction_time=0.003,
+                 band_force_limit=math.inf):
         """``impact_distance``: how far (m, along the cabinet's x, y, z) the real cabinet's
         surfaces may lie from the nominal ones (its pose uncertainty: a 3 cm error in x and y
         plus 0.05 rad of yaw at the 0.52 m reach of the cabinet's corners is 5.6 cm
@@ -72,10 +73,14 @@ class ReachPlanner:
         ``transition_reaction_time``: where the band model predicts that the set of links a
         band touches changes, the links that gain or lose the band move at most
         ``transition_speed(impact_force, k, transition_reaction_time)`` with ``k`` the stiffest
-        band of the scene (``postprocess.transition_speed``); 0 turns it off."""
+        band of the scene (``postprocess.transition_speed``); 0 turns it off.
+
+        ``band_force_limit`` (N): no state of a plan has a band pressing the robot harder than
+        this in the band model (``validity.StateEvaluator``); the planner node sets it to the
+        controller's force limit; ``math.inf`` turns it off."""
         self.robot, self.scene = robot, scene
         self.pscene = PlanningScene(robot, scene, collision_margin=collision_margin)
-        self.ev = StateEvaluator(robot, scene, self.pscene)
+        self.ev = StateEvaluator(robot, scene, self.pscene, band_force_limit=band_force_limit)
         self.impact_distance = np.broadcast_to(np.asarray(impact_distance, float), (3,)).copy()
         self.v_impact = impact_speed(impact_force, impact_impedance)
         k_band = max((b.stiffness for b in scene.bands), default=0.0)
@@ -227,7 +232,7 @@ class ReachPlanner:
                               planning_time=time.perf_counter() - t0)
         if not goals:
             return PlanResult(NO_PATH, "no goal configuration is valid in the requested mode(s) "
-                              "(collision, band limit or a forbidden link on a band)",
+                              "(collision, band length or force limit, or a forbidden link on a band)",
                               planning_time=time.perf_counter() - t0)
         budget = req.time_limit if req.time_limit > 0 else 10.0
         deadline = t0 + budget

@@ -57,7 +57,8 @@ class PlannerNode(Node):
                                     impact_distance=[float(v) for v in gp("impact_distance")],
                                     impact_force=float(gp("impact_force")),
                                     impact_impedance=float(gp("impact_impedance")),
-                                    transition_reaction_time=float(gp("transition_reaction_time")))
+                                    transition_reaction_time=float(gp("transition_reaction_time")),
+                                    band_force_limit=float(gp("band_force_limit")) or float("inf"))
         self.default_time_limit = float(gp("default_time_limit"))
         self.state_wait = float(gp("state_wait"))
         self.lock = threading.Lock()

@@ -1,7 +1,9 @@
 """State validity and band state of a robot state in a mode (Li, Zamora, Zheng, Coros, "Embracing Safe Contacts with Contact-aware Planning and Control"), ROS-free.
 
 A state is valid when the robot does not collide with the nominal cabinet, every band is within
-its length limit ``L <= L_max`` and only links of the allowed set touch a band. With several
+its length limit ``L <= L_max``, only links of the allowed set touch a band, and (with a
+``band_force_limit``) no band presses the robot harder than the controller's force limit: the
+band's load ``T sum_k |u_k + v_k|`` (``band_model``) is at most ``band_force_limit``. With several
 bands each has its own side (``sides``, ABOVE or BELOW); the plan's mode sigma decides the side of
 the bands that the goal configuration crosses (``sides_for``). The band state
 ``q_b = f_b(q_r, sigma)`` is the list of band lengths; the state cost for the transition test is
@@ -9,6 +11,7 @@ the band deformation ``sum_b (L_b - |b1 - b0|)``.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,16 +47,29 @@ class StateEvaluator:
     above, 2 below). Valid when q is inside the joint limits, the robot clears the nominal
     cabinet by the planning scene's ``collision_margin`` (m), every band's length L (m, the
     shortest path from anchor to anchor over the robot's surface on its side) is at most L_max,
-    and only ``band_contact_links`` deform a band by more than ``graze`` (m). The cost is the
-    band deformation used by the BiTRRT's transition test."""
+    only ``band_contact_links`` deform a band by more than ``graze`` (m), and every band's load
+    (N, its force on the robot in the band model, from the scene's band stiffness and rest
+    length) is at most ``band_force_limit``. The cost is the band deformation used by the
+    BiTRRT's transition test.
 
-    def __init__(self, robot: RobotConfig, scene: SceneConfig, planning_scene: PlanningScene | None = None):
+    Why the load limit: the paper's validity is ``L <= L_max`` only, a length. A stiff or
+    pretensioned band presses the robot far above ``f_max`` long before ``L_max``; the
+    controller's force bound then holds the robot at ``f_max`` and the plan cannot be followed
+    (the trials' runs that ended "no progress with a contact force at the limit" had a planned
+    load of 1.2 to 17 times f_max; README, "The planner"). ``math.inf`` turns it off."""
+
+    def __init__(self, robot: RobotConfig, scene: SceneConfig, planning_scene: PlanningScene | None = None,
+                 band_force_limit: float = math.inf):
+        if not band_force_limit > 0:
+            raise ValueError(f"band_force_limit must be > 0 (inf: off), got {band_force_limit}")
+        self.band_force_limit = float(band_force_limit)
         self.robot, self.scene = robot, scene
         self.ps = planning_scene or PlanningScene(robot, scene)
         self.bands = []
         for b in scene.bands:
             b0, b1 = scene.band_anchors(b, with_error=False)
-            self.bands.append(BandModel(b0, b1, b.max_length, b.radius))
+            self.bands.append(BandModel(b0, b1, b.max_length, b.radius,
+                                        stiffness=b.stiffness, free_length=b.rest_length))
         self.robot_side = [float(np.sign(bm.crossing_side(np.zeros((1, 3)))[0]) or -1.0) for bm in self.bands]
         self.allowed = set(robot.band_contact_links)
         # a band deformed by less than this (m) is grazed, not pressed: the allowed-link rule
@@ -106,4 +122,7 @@ class StateEvaluator:
             bad = set(st.contact_links) - self.allowed
             if bad and st.deformation_length > self.graze:
                 return Evaluation(False, f"{b.name} touches {sorted(bad)}", states, np.inf)
+            if st.load > self.band_force_limit:
+                return Evaluation(False, f"{b.name} presses the robot with {st.load:.1f} N, above the "
+                                  f"band force limit {self.band_force_limit:.1f} N", states, np.inf)
         return Evaluation(True, "", states, float(sum(st.deformation_length for st in states)))

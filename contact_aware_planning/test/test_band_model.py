@@ -130,3 +130,52 @@ def test_distance_across_modes_is_infinite():
     assert band_distance([0.6], [0.7], 2, 2) == pytest.approx(0.1)
     assert np.isinf(state_distance(q, [0.6], 1, q, [0.6], 2, 4.0))
     assert state_distance(q, [0.6], 1, q + 0.1, [0.7], 1, 4.0) == pytest.approx(np.sqrt(0.07 + 4 * 0.01))
+
+
+def test_the_band_load_is_the_tension_times_the_turning_in_the_band_plane():
+    """A box pushed 0.2 m through a band of stiffness k: the band wraps the box's bottom edge
+    (two corners, 0.04 either side of the middle, 0.05 behind the plane). Tension
+    T = k (L - L_free); each corner is pressed with T |u + v| in the band's plane; the load is
+    their sum. The depth of the corners (across the plane) adds nothing."""
+    k, free = 800.0, 0.55
+    bm = BandModel([0.5, 0.3, 0.6], [0.5, -0.3, 0.6], max_length=0.9, radius=0.0, stiffness=k, free_length=free)
+    pts = box_points([0.6, 0.0, 0.6 + 0.03 - 0.2])
+    st = bm.evaluate(pts, np.zeros(len(pts), int), ["panda_link5"], ABOVE, robot_side=base_side(bm))
+    assert st.tension == pytest.approx(k * (st.length - free), rel=1e-12)
+    a = np.array([0.26, -0.2]) / np.hypot(0.26, 0.2)   # anchor -> first corner, in the plane
+    e = np.array([1.0, 0.0])                           # along the box's bottom
+    assert st.load == pytest.approx(st.tension * 2 * np.linalg.norm(e - a), rel=1e-9)
+    # statics of the string: the net force on the box is 2 T sin(angle of the legs), straight up
+    assert st.load >= st.tension * 2 * 0.2 / np.hypot(0.26, 0.2) - 1e-9
+    # without a stiffness there is no load; a band the robot does not touch has none either
+    plain = BandModel([0.5, 0.3, 0.6], [0.5, -0.3, 0.6], max_length=0.9, radius=0.0)
+    assert plain.evaluate(pts, np.zeros(len(pts), int), ["panda_link5"], ABOVE, robot_side=base_side(bm)).load == 0.0
+    clear = bm.evaluate(box_points([0.4, 0.0, 0.5]), np.zeros(125, int), ["panda_link5"], ABOVE,
+                        robot_side=base_side(bm))
+    assert clear.load == 0.0 and clear.tension == pytest.approx(k * (0.6 - free))
+
+
+def test_a_state_whose_band_would_press_above_the_force_limit_is_invalid():
+    """The same state, valid on length, invalid on force once the band is stiff enough: the
+    planner does not plan into forces the controller's bound will refuse."""
+    ev = StateEvaluator(ROBOT, SCENE)
+    g = SCENE.goal
+    rm = RobotModel(ROBOT)
+    from contact_aware_planning.ik import IKSolver, pose_se3
+    rng = np.random.default_rng(0)
+    sols = IKSolver(rm, max_iter=300).solutions(pose_se3(np.array(g.position), np.array(g.orientation)),
+                                               [ROBOT.home], rng, attempts=40, max_solutions=8,
+                                               accept=lambda q: not ev.ps.in_collision(q))
+    pressed = []
+    for q in sols:
+        for sides in ((ABOVE, ABOVE), (BELOW, BELOW), (ABOVE, BELOW), (BELOW, ABOVE)):
+            e = ev.evaluate(q, sides)
+            if e.valid and max(b.load for b in e.bands) > 1.0:
+                pressed.append((q, sides, max(b.load for b in e.bands)))
+    assert pressed, "no goal configuration deforms a band"
+    q, sides, load = pressed[0]
+    assert StateEvaluator(ROBOT, SCENE, band_force_limit=load * 1.01).evaluate(q, sides).valid
+    strict = StateEvaluator(ROBOT, SCENE, band_force_limit=load * 0.99).evaluate(q, sides)
+    assert not strict.valid and "band force limit" in strict.reason
+    with pytest.raises(ValueError):
+        StateEvaluator(ROBOT, SCENE, band_force_limit=0.0)

@@ -56,6 +56,13 @@ contact_aware_planner:
     read_only: true
     validation:
       gt<>: [0.0]
+  band_force_limit:
+    type: double
+    default_value: 15.0
+    description: "N, the largest force a band may press the robot with in the band model, at any state of a plan (= the controller's force_limit); 0: no limit"
+    read_only: true
+    validation:
+      gt_eq<>: [0.0]
   impact_impedance:
     type: double
     default_value: 1100.0
