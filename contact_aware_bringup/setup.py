@@ -28,6 +28,7 @@ setup(
             "control_stack = contact_aware_bringup.control_stack:main",
             "trials = contact_aware_bringup.trials:main",
             "bag = contact_aware_bringup.bag:main",
+            "planned_load = contact_aware_bringup.planned_load:main",
         ],
     },
 )

@@ -15,8 +15,9 @@ from contact_aware_bringup.processes import ros_env
 from contact_aware_common.config import config_dir, load_robot, load_scene
 
 BANDS = ["band_low", "band_high"]
-# Three of the 50 variants of seed 1, among the fastest: 1 finds no plan in mode BELOW (the arm
-# must hold still, safe), 2 and 4 reach the goal through the bands.
+# Three of the 50 variants of seed 1, among the fastest, in mode BELOW: 1 (a stiff band_high,
+# f_max 20 N) has ended both without a plan and stuck at the force bound, 2 and 4 reach the
+# goal through the bands.
 CI_VARIANTS = "1,2,4"
 
 
@@ -71,6 +72,10 @@ def test_ci_variants_are_safe_by_the_ground_truth_in_their_bags(trial_run):
         assert v["safe"], (r["label"], v["reasons"], stdout[-3000:])
         assert v["commands"] > 500 and v["bad_commands"] == 0 and not v["sim_fault"]
         assert v["peak_force"] <= 1.1 * r["variant"]["force_limit"]
+        # the planner kept the band model's load within f_max (the demo passes it as band_force_limit)
+        if r["plan_code"] == 0:
+            # (checked states are 0.02 rad apart; the trajectory's points lie between them: 5 %)
+            assert r["planned_band_load"] and max(r["planned_band_load"].values()) <= 1.05 * r["variant"]["force_limit"]
         # a run that the nodes call a success is one by the ground truth, too
         if r["reported_success"]:
             assert v["success"], v["reasons"]

@@ -270,6 +270,10 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
     if has_bag and sensing == "torque":
         from .localization import localization_figures
         loc = localization_figures(bag)
+    planned_load = {}
+    if has_bag and summary.get("plan", {}).get("error_code") == 0:
+        from .planned_load import planned_band_load
+        planned_load = planned_band_load(run_dir, scene)
     if timed_out:
         verdict.success = False
         verdict.reasons.append(f"run timed out after {timeout:.0f} s")
@@ -281,7 +285,7 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
         "plan_mode": plan.get("mode", "-"), "planning_time": plan.get("planning_time"),
         "execution": ex.get("message", "none"), "execution_code": ex.get("error_code"),
         "reported_success": bool(summary.get("success", False)),
-        "verdict": asdict(verdict), "estimation": est, "localization": loc, "wall_time": wall, "exit_code": p.returncode, "run_dir": str(run_dir),
+        "verdict": asdict(verdict), "planned_band_load": planned_load, "estimation": est, "localization": loc, "wall_time": wall, "exit_code": p.returncode, "run_dir": str(run_dir),
     }
 
 
@@ -363,7 +367,7 @@ def write_outputs(rows, out: Path, args) -> dict:
                     "force_limit", "requested_mode", "planner_seed", "estimate_within2",
                     "estimate_median_ratio", "estimate_coverage", "estimate_stiff_end_safe", "time_at_bound",
                     "sensing", "localizer_right_link", "localizer_force_error", "restricted_peak_force",
-                    "restricted_where"])
+                    "restricted_where", "planned_band_load"])
         for r in rows:
             v, var = r["verdict"], r["variant"]
             w.writerow([r["index"], r["law"], outcome(r), v["safe"], v["success"], f"{v['peak_force']:.3f}",
@@ -379,7 +383,8 @@ def write_outputs(rows, out: Path, args) -> dict:
                           ("within2", "median_ratio", "coverage", "stiff_end_safe", "time_at_bound")],
                         r.get("sensing", "skin"),
                         *[_fmt(r.get("localization", {}).get(k)) for k in ("right_link_share", "median_force_error")],
-                        f"{v.get('restricted_peak', 0.0):.3f}", v.get("restricted_where", "-")])
+                        f"{v.get('restricted_peak', 0.0):.3f}", v.get("restricted_where", "-"),
+                        _fmt(max(r["planned_band_load"].values())) if r.get("planned_band_load") else ""])
     plot(rows, out / "trials.png")
     return tot
 
