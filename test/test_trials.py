@@ -128,3 +128,30 @@ def test_demo_variants_reproduce_the_demo_scene(tmp_path):
     for a, b in zip(s.bands, nominal.bands):
         assert (a.stiffness, a.rest_length) == pytest.approx((b.stiffness, b.rest_length))
         np.testing.assert_allclose(a.start, b.start)
+
+
+def test_a_variant_whose_goals_need_more_band_force_than_f_max_gets_no_plan_and_the_reason(tmp_path):
+    """Variant 3 of seed 1 (band_low 1124 N/m at 10 % pretension, mode ABOVE, f_max 15 N): on
+    8c809f1, before the planner bounded the band force, it was planned into a band load of 141 N
+    in the band model and stuck at the controller's bound. Now every goal is refused, and the
+    message says why and by how much; on length alone the same goals are valid."""
+    from contact_aware_planning.planner import NO_PATH, PlanRequest, ReachPlanner
+
+    v = trials.sample_variants(50, 1, BANDS)[3]
+    assert v.plan_mode == "above" and v.force_limit == 15.0
+    base = yaml.safe_load((config_dir() / "scenes" / "stowing.yaml").read_text())
+    path = tmp_path / "v3.yaml"
+    path.write_text(yaml.safe_dump(trials.variant_scene(base, v)))
+    scene = load_scene(str(path))
+    robot = load_robot(scene.robot)
+    req = PlanRequest(scene.goal.position, scene.goal.orientation, mode=1, seed=v.planner_seed, time_limit=20.0)
+    r = ReachPlanner(robot, scene, band_force_limit=15.0).plan(robot.home, req)
+    assert r.code == NO_PATH, r.message
+    assert "above the band force limit" in r.message and "the least band force among those is" in r.message
+    least = float(r.message.split("the least band force among those is ")[1].split(" N")[0])
+    assert least > 15.0
+    free = ReachPlanner(robot, scene)
+    cands, _ = free.goal_candidates(robot.home, req, np.random.default_rng(v.planner_seed))
+    assert 1 in cands
+    loads = [max(b.load for b in free.ev.evaluate(q, cands[1][1]).bands) for q in cands[1][0]]
+    assert min(loads) > 15.0

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -86,6 +87,7 @@ class ReachPlanner:
         k_band = max((b.stiffness for b in scene.bands), default=0.0)
         self.v_transition = (transition_speed(impact_force, k_band, transition_reaction_time)
                              if transition_reaction_time > 0 and k_band > 0 else 0.0)
+        self.goal_rejections, self.least_rejected_load = Counter(), math.inf
         self.rm = RobotModel(robot)
         self.ik = IKSolver(self.rm, max_iter=300)
         self.params = params or BiTRRTParams()
@@ -153,17 +155,35 @@ class ReachPlanner:
         return ""
 
     def _goal_in_mode(self, q, mode):
-        """(band sides, evaluation) if q is a valid goal in ``mode``, else None."""
+        """(band sides, evaluation) if q is a valid goal in ``mode``, else None; a rejected goal's
+        reason is counted in ``goal_rejections`` (for the NO_PATH message)."""
         sides = self.ev.sides_for(q, mode)
         if sides is None:
+            self.goal_rejections["crosses a band (no contact requested)"] += 1
             return None
         e = self.ev.evaluate(q, sides, no_contact=mode == NO_CONTACT)
+        if not e.valid:
+            kind = (e.reason.split(" with ")[0] + " above the band force limit" if "presses the robot" in e.reason
+                    else e.reason)
+            self.goal_rejections[kind] += 1
+            loads = [b.load for b in e.bands]
+            if "presses the robot" in e.reason and loads:
+                self.least_rejected_load = min(self.least_rejected_load, max(loads))
         return (sides, e) if e.valid else None
+
+    def rejection_summary(self) -> str:
+        """The reasons the last goal search rejected IK solutions, most frequent first."""
+        parts = [f"{n} x {why}" for why, n in self.goal_rejections.most_common()]
+        if math.isfinite(self.least_rejected_load):
+            parts.append(f"the least band force among those is {self.least_rejected_load:.1f} N against the "
+                         f"limit {self.ev.band_force_limit:.1f} N")
+        return "; ".join(parts)
 
     def goal_candidates(self, q_start, req: PlanRequest, rng, max_goals=3):
         """{mode: (goal configurations best first, band sides, raw cost of the best IK goal,
         cost of the best optimised goal)}; and whether IK found any solution."""
         modes = MODES if req.mode == ANY else (req.mode,)
+        self.goal_rejections, self.least_rejected_load = Counter(), math.inf
         if req.joint_goal is not None and len(req.joint_goal):
             g = np.asarray(req.joint_goal, float)
             out = {}
@@ -231,8 +251,8 @@ class ReachPlanner:
             return PlanResult(NO_IK, "no inverse-kinematics solution for the target pose",
                               planning_time=time.perf_counter() - t0)
         if not goals:
-            return PlanResult(NO_PATH, "no goal configuration is valid in the requested mode(s) "
-                              "(collision, band length or force limit, or a forbidden link on a band)",
+            return PlanResult(NO_PATH, "no goal configuration is valid in the requested mode(s): "
+                              + (self.rejection_summary() or "no IK solution clears the cabinet"),
                               planning_time=time.perf_counter() - t0)
         budget = req.time_limit if req.time_limit > 0 else 10.0
         deadline = t0 + budget
