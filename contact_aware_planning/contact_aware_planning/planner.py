@@ -198,8 +198,18 @@ class ReachPlanner:
             np.clip(np.array([np.arctan2(req.position[1], req.position[0]), a, 0.0, b, 0.0, c, 0.785]),
                     self.robot.q_min, self.robot.q_max)
             for a, b, c in ((0.1, -2.0, 3.5), (0.3, -1.6, 3.2), (-0.3, -2.4, 3.6))]
-        sols = self.ik.solutions(target, seeds, rng, attempts=60, max_solutions=8,
-                                 accept=lambda q: not self.ev.ps.in_collision(q))
+        # an IK solution is kept when it clears the cabinet and is a valid goal in one of the
+        # modes, so that refused solutions (a band over its force limit, a finger on a band) do
+        # not use up the 8 kept ones while attempts are left
+        n_ik = [0]
+
+        def acceptable(q):
+            if self.ev.ps.in_collision(q):
+                return False
+            n_ik[0] += 1
+            return any([self._goal_in_mode(q, m) is not None for m in modes])
+
+        sols = self.ik.solutions(target, seeds, rng, attempts=60, max_solutions=8, accept=acceptable)
         out = {}
         for m in modes:
             by_sides = {}
@@ -221,7 +231,7 @@ class ReachPlanner:
                 goals.append((c, q))
             goals.sort(key=lambda cq: cq[0])
             out[m] = ([q for _, q in goals], sides, raw, goals[0][0])
-        return out, bool(sols)
+        return out, n_ik[0] > 0
 
     # ------------------------------------------------------------------ planning
     def plan(self, q_start, req: PlanRequest, feedback=None, cancelled=lambda: False) -> PlanResult:
