@@ -163,12 +163,12 @@ class ReachPlanner:
             return None
         e = self.ev.evaluate(q, sides, no_contact=mode == NO_CONTACT)
         if not e.valid:
-            kind = (e.reason.split(" with ")[0] + " above the band force limit" if "presses the robot" in e.reason
-                    else e.reason)
-            self.goal_rejections[kind] += 1
-            loads = [b.load for b in e.bands]
-            if "presses the robot" in e.reason and loads:
-                self.least_rejected_load = min(self.least_rejected_load, max(loads))
+            load = max((b.load for b in e.bands), default=0.0)
+            over = load > self.ev.band_force_limit
+            self.goal_rejections[e.reason.split(" with ")[0] + " above the band force limit" if over
+                                 else e.reason] += 1
+            if over:
+                self.least_rejected_load = min(self.least_rejected_load, load)
         return (sides, e) if e.valid else None
 
     def rejection_summary(self) -> str:
@@ -201,20 +201,22 @@ class ReachPlanner:
         # an IK solution is kept when it clears the cabinet and is a valid goal in one of the
         # modes, so that refused solutions (a band over its force limit, a finger on a band) do
         # not use up the 8 kept ones while attempts are left
-        n_ik = [0]
+        # (each solution is evaluated once per mode, here; the loop below reuses it)
+        n_ik, in_mode = [0], {}
 
         def acceptable(q):
             if self.ev.ps.in_collision(q):
                 return False
             n_ik[0] += 1
-            return any([self._goal_in_mode(q, m) is not None for m in modes])
+            in_mode[q.tobytes()] = {m: self._goal_in_mode(q, m) for m in modes}
+            return any(f is not None for f in in_mode[q.tobytes()].values())
 
         sols = self.ik.solutions(target, seeds, rng, attempts=60, max_solutions=8, accept=acceptable)
         out = {}
         for m in modes:
             by_sides = {}
             for q in sols:
-                found = self._goal_in_mode(q, m)
+                found = in_mode[q.tobytes()][m]
                 if found is not None:
                     by_sides.setdefault(found[0], []).append((found[1].cost, q))
             if not by_sides:
