@@ -23,6 +23,8 @@ contact_aware_controller:
     force_limit: 15.0            # f_max, N
     velocity_scale: 1.0          # the step bound: the trajectory's timing is the planner's
     stiffness_confidence: 2.0
+    scene: stowing               # its nominal cabinet: the impact bound's (approach speed near it)
+    impact_distance: [0.06, 0.06, 0.01]   # m, = the planner's: the cabinet's pose uncertainty
 contact_aware_planner:
   ros__parameters:
     scene: stowing

@@ -49,7 +49,8 @@ def start_stack(scene=None, *, mode="lockstep", law=None, force_limit=None, forc
     procs = []
     sp = given(scene=scene, mode=mode)
     sp.update(sim_params or {})
-    cp = given(law=law, force_limit=None if force_limit is None else float(force_limit), use_sim_time=sim_time)
+    cp = given(law=law, force_limit=None if force_limit is None else float(force_limit), use_sim_time=sim_time,
+               scene=scene)
     cp.update(controller_params or {})
     args_contacts = []
     if sensing == "torque":

@@ -187,10 +187,10 @@ def start_processes(a, scene, run_dir):
                          {"output": str(run_dir), "use_sim_time": sim_time},
                          name="recorder", log_path=run_dir / "recorder.log")]
     pp = {"use_sim_time": sim_time}
+    impact_distance = (None if a.impact_distance is None else
+                       [a.impact_distance, a.impact_distance, 0.01 if a.impact_distance else 0.0])
     for name, value in (("scene", a.scene_option), ("collision_margin", a.collision_margin),
-                        ("velocity_scale", a.velocity_scale),
-                        ("impact_distance", None if a.impact_distance is None else
-                         [a.impact_distance, a.impact_distance, 0.01 if a.impact_distance else 0.0]),
+                        ("velocity_scale", a.velocity_scale), ("impact_distance", impact_distance),
                         ("impact_force", a.force_limit_option), ("band_force_limit", a.force_limit_option)):
         if value is not None:
             pp[name] = value
@@ -199,7 +199,8 @@ def start_processes(a, scene, run_dir):
     frames = ({"frames_dir": str(run_dir / "report" / "frames"), "frame_period": a.frame_period}
               if a.frame_period > 0 else {})
     procs += start_stack(a.scene_option, mode=a.mode, law=a.law_option, force_limit=a.force_limit_option,
-                         log_dir=run_dir, sim_params=frames, params_file=a.params_path, sensing=a.sensing)
+                         log_dir=run_dir, sim_params=frames, params_file=a.params_path, sensing=a.sensing,
+                         controller_params=None if impact_distance is None else {"impact_distance": impact_distance})
     return procs
 
 

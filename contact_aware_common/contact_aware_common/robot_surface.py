@@ -29,6 +29,19 @@ def _geometry_vertices(geom) -> np.ndarray | None:
     return None
 
 
+def collision_geometry(robot: RobotConfig, pin_model=None):
+    """The robot description's collision geometry (``pin.GeometryModel``, coal shapes) and the
+    pinocchio model it is attached to: ``pin_model`` (e.g. ``RobotModel.model``, the reduced
+    arm), else the description's full model."""
+    urdf = robot.urdf_file()
+    text = urdf.read_text()
+    if robot.rename_from:
+        text = text.replace(f'"{robot.rename_from}', f'"{robot.rename_to}')
+    model = pin_model if pin_model is not None else pin.buildModelFromXML(text)
+    share = urdf.parents[len(robot.urdf_path.split("/"))]  # the directory holding the package
+    return pin.buildGeomFromUrdfString(model, text, pin.GeometryType.COLLISION, package_dirs=[str(share)]), model
+
+
 class RobotSurface:
     """``points(q)``: world positions (N x 3) of the surface points; ``point_link[i]`` indexes
     ``link_names`` (every body with collision geometry, the fingers included)."""
@@ -37,12 +50,7 @@ class RobotSurface:
         self.robot = robot
         self.model = model or RobotModel(robot)
         urdf = robot.urdf_file()
-        text = urdf.read_text()
-        if robot.rename_from:
-            text = text.replace(f'"{robot.rename_from}', f'"{robot.rename_to}')
-        full = pin.buildModelFromXML(text)
-        share = urdf.parents[len(robot.urdf_path.split("/"))]  # the directory holding the package
-        geoms = pin.buildGeomFromUrdfString(full, text, pin.GeometryType.COLLISION, package_dirs=[str(share)])
+        geoms, full = collision_geometry(robot)
         data = full.createData()
         q0 = pin.neutral(full)
         pin.framesForwardKinematics(full, data, q0)

@@ -3,12 +3,13 @@
 Decision variables, written as increments from the current tick so that the solver's absolute
 tolerance is a tolerance on motion, not on absolute angles::
 
-    x = [ a = q' - q,  b = q_cmd' - q_cmd,  d = f' - f,  s ]      (n, n, m, m)
+    x = [ a = q' - q,  b = q_cmd' - q_cmd,  d = f' - f,  s,  r ]      (n, n, m, m, nr)
 
 Problem (the paper's contact-aware QP, with a slack ``s`` on the force bound so that the QP
 stays feasible when a force already exceeds the limit, e.g. after an impact):
 
     min   ||q_cmd' - q_ref'||^2 + eps ||q_cmd' - q_cmd||^2 + w_s ||s||^2 + w_1 1^T s
+          + w_s ||Z r||^2 + w_1 Z 1^T r
     s.t.  Kq (q' - q_cmd') - Ju^T f' = 0              quasi-static impedance balance
           C (f' - f) + Ju (q' - q) = 0                contact dynamics, compliance form
           0 <= f' - s <= f_max,   s >= 0              force bound (f' >= 0 only for
@@ -18,6 +19,9 @@ stays feasible when a force already exceeds the limit, e.g. after an impact):
           sum_{i in g} (f'_i - s_i) <= max(F_g, sum_{i in g} f_i)
                                                       load bound of a band g touching
                                                       several links (not in the paper)
+          G (q' - q) - r <= h,   r >= 0               impact bound: the approach speed of
+                                                      the surface near the nominal cabinet
+                                                      (impact_bound, not in the paper)
           |q_cmd' - q_cmd| <= dq_max                  step bound (per tick)
           q_min <= q_cmd' <= q_max                    joint position limits
 
@@ -66,6 +70,7 @@ class _Problem:
     n: int
     m: int
     ng: int = 0  # load-bound rows (bands touching several links)
+    nr: int = 0  # impact-bound rows (impact_bound.ImpactBound)
     H: np.ndarray = field(init=False)
     g: np.ndarray = field(init=False)
     A: np.ndarray = field(init=False)
@@ -76,15 +81,17 @@ class _Problem:
 
     def __post_init__(self):
         n, m = self.n, self.m
-        self.nx = 2 * n + 2 * m
+        self.nx = 2 * n + 2 * m + self.nr
         self.ia, self.ib = slice(0, n), slice(n, 2 * n)
         self.id, self.is_ = slice(2 * n, 2 * n + m), slice(2 * n + m, 2 * n + 2 * m)
+        self.ir = slice(2 * n + 2 * m, self.nx)
         self.H = np.zeros((self.nx, self.nx))
         self.g = np.zeros(self.nx)
         self.A = np.zeros((n + m, self.nx))
         self.b = np.zeros(n + m)
-        # inequality rows: command box (n), force bound (m), slack >= 0 (m), load bound (ng)
-        rows = n + 2 * m + self.ng
+        # inequality rows: command box (n), force bound (m), slack >= 0 (m), load bound (ng),
+        # impact bound (nr), its slack >= 0 (nr)
+        rows = n + 2 * m + self.ng + 2 * self.nr
         self.C = np.zeros((rows, self.nx))
         self.l = np.full(rows, -1e20)
         self.u = np.full(rows, 1e20)
@@ -94,6 +101,13 @@ class _Problem:
         self.diag_b = np.arange(n, 2 * n) * (self.nx + 1)
         self.diag_d = np.arange(2 * n, 2 * n + m) * (self.nx + 1)
         self.diag_s = np.arange(2 * n + m, 2 * n + 2 * m) * (self.nx + 1)
+        self.diag_r = np.arange(2 * n + 2 * m, self.nx) * (self.nx + 1)
+        self.impact_rows = slice(n + 2 * m + self.ng, n + 2 * m + self.ng + self.nr)
+        self.impact_slack_rows = slice(n + 2 * m + self.ng + self.nr, rows)
+        r = np.arange(self.nr)
+        self.C[self.impact_rows.start + r, 2 * n + 2 * m + r] = -1.0
+        self.C[self.impact_slack_rows.start + r, 2 * n + 2 * m + r] = 1.0
+        self.l[self.impact_slack_rows] = 0.0
         self.Hflat = self.H.reshape(-1)  # a view: writes go into H
 
     def reset(self):
@@ -198,6 +212,18 @@ def add_load_bound(P: _Problem, contacts, groups, f_max):
         P.u[row] = max(0.0, bound - total)
 
 
+def add_impact_bound(P: _Problem, G, h, Z, w_slack, w_slack_linear):
+    """Inequalities G a - r <= h and r >= 0 (``impact_bound``, (2): the approach speed of the
+    robot's surface near the nominal cabinet, m/s); objective w_s ||Z r||^2 + w_1 Z 1^T r: a
+    speed r above the bound costs as the force ``Z r`` an impact at that speed adds."""
+    if not P.nr:
+        return
+    P.C[P.impact_rows, P.ia] = G
+    P.u[P.impact_rows] = h
+    P.Hflat[P.diag_r] += 2.0 * w_slack * Z * Z
+    P.g[P.ir] += w_slack_linear * Z
+
+
 def command_box(q_cmd, dq_max_tick, q_min, q_max):
     """Bounds on b from the step bound |b| <= dq_max and the joint limits q_min <= q_cmd + b <= q_max."""
     lo = np.maximum(-dq_max_tick, q_min - q_cmd)
@@ -261,23 +287,27 @@ class ContactAwareQP:
         q_hold = np.clip(np.nan_to_num(q_cmd, nan=0.0), self.q_min, self.q_max)
         return QPResult(q_hold, q_hold.copy(), np.zeros(0), 1, msg, time.perf_counter() - t0, 0.0, iterations)
 
-    def _assemble(self, P, q, q_cmd, q_ref, contacts, groups, f_max, relaxed, lo, hi):
+    def _assemble(self, P, q, q_cmd, q_ref, contacts, groups, f_max, relaxed, lo, hi, impact):
         P.reset()
         add_tracking(P, q_cmd, q_ref)
         add_smoothing(P, self.eps)
         add_contact_dynamics(P, self.Kq, q, q_cmd, contacts)
         add_force_bound(P, contacts, f_max, self.w_slack, self.w_slack_linear, self.f_release, relaxed)
         add_load_bound(P, contacts, groups, f_max)
+        if impact is not None:
+            add_impact_bound(P, impact[0], impact[1], impact[2], self.w_slack, self.w_slack_linear)
         P.l[:self.n], P.u[:self.n] = lo, hi
 
-    def solve(self, q, q_cmd, q_ref, contacts: list[ContactTerm], f_max: float) -> QPResult:
+    def solve(self, q, q_cmd, q_ref, contacts: list[ContactTerm], f_max: float, impact=None) -> QPResult:
         """One tick of the contact-aware QP (docs/method.md, M3-M4).
 
         ``q``: measured joint positions (rad); ``q_cmd``: the last command (rad); ``q_ref``: the
         reference to track at the next tick, q_ref' (rad); ``contacts``: one ContactTerm per
         contact (reduced Jacobian Ju_i = n_i^T J(q, p_i), measured force f_i in N, compliance
         c_i = 1/Kc_i in m/N, optional own bound); ``f_max``: the force bound (N) of contacts
-        without their own. Returns the next command q_cmd' (rad), the predicted q' (rad) and f'
+        without their own; ``impact``: ``(G, h, Z)``, the rows ``G (q' - q) <= h`` of the impact
+        bound (``impact_bound.ImpactBound.rows``) and the impact impedance (N s/m) that prices
+        their slack, or None. Returns the next command q_cmd' (rad), the predicted q' (rad) and f'
         (N), status 0 (solved) or 1 (held: the last command, with the reason in ``message``),
         and the wall time of assembly and solve (s). Any non-finite input holds."""
         t0 = time.perf_counter()
@@ -295,7 +325,13 @@ class ContactAwareQP:
             return self.hold(q_cmd, "command outside the joint limits", t0)
         m = len(contacts)
         groups = load_groups(contacts)
-        shape = (m, len(groups))
+        if impact is not None:
+            G, h = np.asarray(impact[0], float), np.asarray(impact[1], float)
+            if G.ndim != 2 or G.shape[1] != self.n or h.shape != (G.shape[0],) or not (
+                    np.isfinite(G).all() and not np.isnan(h).any()):
+                return self.hold(q_cmd, "invalid impact-bound rows", t0)
+            impact = (G, h, float(impact[2]))
+        shape = (m, len(groups), 0 if impact is None else impact[0].shape[0])
         P, qp = self._solver(shape)
         iters = 0
         # With several contacts the non-negativity f' >= 0 of pressing contacts can contradict
@@ -306,7 +342,7 @@ class ContactAwareQP:
             if relaxed:
                 P, qp = self._solver(shape, fresh=True)  # a failed solver's state is not reused
             qp.settings.max_iter, qp.settings.max_iter_in = self.budget[relaxed]
-            self._assemble(P, q, q_cmd, q_ref, contacts, groups, f_max, relaxed, lo, hi)
+            self._assemble(P, q, q_cmd, q_ref, contacts, groups, f_max, relaxed, lo, hi, impact)
             if self._warm[shape] and not relaxed:
                 qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
                 qp.update(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
@@ -319,7 +355,7 @@ class ContactAwareQP:
             if qp.results.info.status == _SOLVED and np.isfinite(x).all():
                 break
             self._warm[shape] = False
-            if not m:
+            if not m and impact is None:
                 break
         else:
             return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0, iters)

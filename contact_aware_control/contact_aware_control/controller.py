@@ -35,6 +35,7 @@ from contact_aware_common.config import RobotConfig
 
 from .control_laws import LAWS
 from .control_qp import ContactTerm, QPResult
+from .impact_bound import ImpactBound
 from .stiffness_estimation import stiff_end
 from contact_aware_common.robot_model import RobotModel
 from .trajectory import JointTrajectory
@@ -93,7 +94,10 @@ class ControllerCore:
     def __init__(self, robot: RobotConfig, *, law="qp", rate=1000.0, velocity_scale=1.0,
                  f_max=10.0, force_margin=0.05, eps=1e-4, bias_rate=0.01, velocity_feedforward=True,
                  restricted_link_force=2.0, stiffness_confidence=2.0, band_load_bound=True,
-                 model: RobotModel | None = None, **law_kw):
+                 model: RobotModel | None = None, impact_bound: dict | None = None, **law_kw):
+        """``impact_bound``: the scene and options of the QP's impact bound
+        (``impact_bound.ImpactBound``: ``{"scene": SceneConfig, "impact_distance": ...}``), or
+        None for none; the baselines have none."""
         self.robot = robot
         # A band touching several links is bounded by its whole load, not link by link: the
         # load slides along the arm, and all of it can end up on one link
@@ -125,6 +129,11 @@ class ControllerCore:
         kw = {"eps": eps} if law == "qp" else {}
         kw.update(law_kw)
         self.law = LAWS[law](robot.stiffness, robot.q_min, robot.q_max, self.dq_max_tick, **kw)
+        # the approach speed of the surface near the nominal cabinet (the QP law only)
+        self.impact_bound = None
+        if impact_bound is not None and self.law.uses_impact_bound:
+            opts = dict(impact_bound)
+            self.impact_bound = ImpactBound(robot, opts.pop("scene"), self.model, **opts)
         # the trajectory clock stands at the force bound and retreats above it (module
         # docstring) for the contact-aware law only: the baselines track their trajectory as a
         # joint impedance controller would
@@ -248,17 +257,38 @@ class ControllerCore:
         # step-bounded command swung the wrist back at its velocity limit near the cabinet
         if self.trajectory is None or self.lag_time is None or self.clock_rate <= 0.0:
             return q_ref
-        h, s = FEEDFORWARD_WINDOW, self._s
-        # the reference's velocity: the trajectory's, the clock running at +1
-        v = (self.trajectory(s + h) - q_ref) / h  # q_ref is the trajectory at s
+        # the reference's velocity: the trajectory's times the clock's rate (below 1 where the
+        # impact bound slows it)
+        v = self.clock_rate * self._reference_velocity(q_ref)
         return _clip(q_ref + self.lag_time * v, self.robot.q_min, self.robot.q_max)
 
-    def contact_terms(self, q, contacts: list[ContactInput], q_contacts=None) -> list[ContactTerm]:
+    def _reference_velocity(self, q_ref) -> np.ndarray:
+        """rad/s, the trajectory's velocity at the reference (clock rate +1): a forward
+        difference over FEEDFORWARD_WINDOW (``q_ref`` is the trajectory at the clock's time)."""
+        h = FEEDFORWARD_WINDOW
+        return (self.trajectory(self._s + h) - q_ref) / h
+
+    def _impact_rate(self, G, h) -> float:
+        """The trajectory clock's rate under the impact bound: the largest in [0, 1] at which
+        the reference's approach speed keeps every row of ``impact_bound`` (``G (lag dq_ref)
+        <= h``: the rows read the arm's velocity through the lag ``Dq / Kq``). Without it the
+        reference runs on ahead of an arm held back by the bound, and the tracking then presses
+        the arm into the contact it meets (18.6 N against f_max 15 N, test_impact)."""
+        if self.trajectory is None:
+            return 1.0
+        u = G @ (self.robot.damping / self.robot.stiffness * self._reference_velocity(self.trajectory(self._s)))
+        fast = u > h
+        if not fast.any():
+            return 1.0
+        return float(max(0.0, min(1.0, (h[fast] / u[fast]).min())))
+
+    def contact_terms(self, q, contacts: list[ContactInput], q_contacts=None, updated=False) -> list[ContactTerm]:
         """Reduced Jacobians at q. Contacts measured at an earlier state ``q_contacts`` (one or
         two ticks of transport delay) are brought forward with their own contact model,
         f(q) = f(q_c) - Kc Ju (q - q_c), for soft contacts (rigid ones need no correction:
-        the robot cannot have moved along their normal)."""
-        self.model.update(q)
+        the robot cannot have moved along their normal). ``updated``: the model is at q already."""
+        if not updated:
+            self.model.update(q)
         terms = []
         for c in contacts:
             Ju = self.model.reduced_jacobian(c.link, c.position, c.normal)
@@ -289,7 +319,15 @@ class ControllerCore:
         finite = bool(np.isfinite(q).all())
         f_bound = self.f_max * (1.0 - self.force_margin)
         held = bool(hold_reason) or contacts is None or not finite
-        self._advance_clock(t, held, 1.0 if held else self._force_rate(contacts, f_bound))
+        impact = None
+        if self.impact_bound is not None and not held:
+            self.model.update(q)
+            G, h = self.impact_bound.rows(f_bound)
+            impact = (G, h, self.impact_bound.Z)
+        rate = 1.0 if held else self._force_rate(contacts, f_bound)
+        if impact is not None and rate > 0.0:
+            rate = min(rate, self._impact_rate(impact[0], impact[1]))
+        self._advance_clock(t, held, rate)
         q_contacts = self.state_at(contacts_time) if contacts and contacts_time is not None else None
         if finite:
             self._remember(t, q)
@@ -300,7 +338,7 @@ class ControllerCore:
             res = QPResult(self.q_cmd.copy(), self.q_cmd.copy(), np.zeros(0), 1, reason, 0.0)
             return TickOutput(self.q_cmd.copy(), q_ref, res, True, reason, forces, self.clock_rate)
         try:
-            terms = self.contact_terms(q, contacts, q_contacts)
+            terms = self.contact_terms(q, contacts, q_contacts, updated=impact is not None)
         except ValueError as e:
             res = QPResult(self.q_cmd.copy(), self.q_cmd.copy(), np.zeros(0), 1, str(e), 0.0)
             return TickOutput(self.q_cmd.copy(), q_ref, res, True, str(e), forces, self.clock_rate)
@@ -320,7 +358,7 @@ class ControllerCore:
             if self._in_load(key[0], key[1]):
                 term.group = key[1]
         self._bias = bias  # contacts that ended are forgotten
-        res = self.law.command(q, self.q_cmd, self.aim(t, q_ref), terms, f_bound)
+        res = self.law.command(q, self.q_cmd, self.aim(t, q_ref), terms, f_bound, impact)
         self._pred = ({k: float(f) for k, f in zip(keys, res.f_pred)} if len(res.f_pred) == len(keys) else {})
         q_next = res.q_cmd
         if res.status != 0:

@@ -159,3 +159,37 @@ contact_aware_controller:
     read_only: true
     validation:
       gt_eq<>: [1]
+  scene:
+    type: string
+    default_value: ""
+    description: "scene file (a name in config/scenes/ or a path) whose nominal cabinet the impact bound keeps the robot's approach slow near; empty: no impact bound"
+    read_only: true
+  impact_distance:
+    type: double_array
+    default_value: [0.06, 0.06, 0.01]
+    description: "m along the cabinet's x, y, z: its pose uncertainty, as the planner's; the approach speed within it is bounded at f_max / impact_impedance"
+    read_only: true
+    validation:
+      fixed_size<>: [3]
+      element_bounds<>: [0.0, 0.5]
+  impact_impedance:
+    type: double
+    default_value: 1100.0
+    description: "N s/m, Z: peak force of an impact per approach speed (the planner's impact_impedance)"
+    read_only: true
+    validation:
+      gt<>: [0.0]
+  impact_brake_time:
+    type: double
+    default_value: 0.1
+    description: "s, T_brake: outside the uncertainty the approach speed may grow by distance / T_brake"
+    read_only: true
+    validation:
+      gt<>: [0.0]
+  impact_zone:
+    type: double
+    default_value: 0.05
+    description: "m beyond the uncertainty within which the robot's surface gets impact-bound rows"
+    read_only: true
+    validation:
+      gt<>: [0.0]

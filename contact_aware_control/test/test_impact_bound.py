@@ -1,0 +1,90 @@
+"""The impact bound's rows (impact_bound.ImpactBound) and the QP's use of them: the approach
+speed of the robot's surface near the nominal cabinet, at the measured state."""
+import numpy as np
+import pytest
+
+from contact_aware_common.config import load_robot, load_scene
+from contact_aware_common.robot_model import RobotModel
+from contact_aware_control.control_qp import ContactAwareQP
+from contact_aware_control.impact_bound import NO_ROW, ImpactBound
+
+ROBOT = load_robot("panda")
+SCENE = load_scene("stowing")
+F = 14.25
+
+
+def _bound(**kw):
+    m = RobotModel(ROBOT)
+    return ImpactBound(ROBOT, SCENE, m, **kw), m
+
+
+def _hand_above_floor():
+    """A configuration with the hand inside the bay, a few cm above its floor (from the demo
+    scene's goal region: the planner's goal IK is not needed, a scan of joint 2/4 finds one)."""
+    ib, m = _bound()
+    for a in np.linspace(0.2, 1.0, 17):
+        for b in np.linspace(-2.6, -1.2, 15):
+            q = ROBOT.home.copy()
+            q[1], q[3] = a, b
+            m.update(q)
+            ib.rows(F)
+            floor = [d for l, bx, d in ib.last if bx == "bay_floor" and l == "panda_hand"]
+            if floor and 0.01 < min(floor) < 0.03:
+                return q, ib, m
+    pytest.skip("no configuration with the hand just above the bay floor in the scan")
+
+
+def test_no_rows_far_from_the_cabinet():
+    ib, m = _bound()
+    m.update(ROBOT.home)
+    G, h = ib.rows(F)
+    far = [d for _, _, d in ib.last]
+    assert all(d < ib.zone for d in far)
+    # unused rows are inert
+    unused = h >= NO_ROW
+    assert np.all(G[unused] == 0.0)
+
+
+def test_rows_bound_the_approach_speed_of_the_nearest_point_by_distance():
+    q, ib, m = _hand_above_floor()
+    G, h = ib.rows(F)
+    used = h < NO_ROW
+    assert used.any()
+    v0 = F / ib.Z
+    # every bound is v0 + d / T_brake shared over the axes, never above that
+    for (l, bx, d), hi in zip(ib.last, h[used]):
+        assert hi <= v0 + d / ib.brake_time + 1e-12
+        assert hi >= (v0 + d / ib.brake_time) / np.sqrt(3) - 1e-12
+    # a joint velocity moving the hand straight down: its rows read the hand's approach speed
+    m.update(q)
+    J = m.point_jacobian("panda_hand", m.frame_pose("panda_hand").translation)
+    dq = np.linalg.pinv(J) @ np.array([0.0, 0.0, -0.1])
+    lag = ROBOT.damping / ROBOT.stiffness
+    rows = [i for i, (l, bx, _) in enumerate(ib.last) if l == "panda_hand" and bx == "bay_floor"]
+    speeds = G[rows] @ (lag * dq)
+    assert speeds.max() > 0.05  # the floor rows see the hand coming down at 0.1 m/s
+
+
+def test_the_qp_keeps_the_predicted_approach_under_the_rows():
+    q, ib, m = _hand_above_floor()
+    G, h = ib.rows(F)
+    qp = ContactAwareQP(ROBOT.stiffness, ROBOT.q_min, ROBOT.q_max, ROBOT.dq_max / 1000)
+    # a reference that pulls the hand down hard (into the floor), from a command at the arm
+    J = m.point_jacobian("panda_hand", m.frame_pose("panda_hand").translation)
+    q_ref = q + np.linalg.pinv(J) @ np.array([0.0, 0.0, -0.05])
+    free = qp.solve(q, q, q_ref, [], F)
+    bounded = qp.solve(q, q, q_ref, [], F, impact=(G, h, ib.Z))
+    assert free.status == 0 and bounded.status == 0
+    used = h < NO_ROW
+    a_free, a_b = free.q_pred - q, bounded.q_pred - q
+    assert (G[used] @ a_free > h[used] + 1e-3).any()      # without the rows the hand would go faster
+    assert np.all(G[used] @ a_b <= h[used] + 1e-6)        # with them, within the bound
+    assert np.linalg.norm(bounded.q_cmd - q_ref) > np.linalg.norm(free.q_cmd - q_ref)
+
+
+def test_bad_options_are_refused():
+    m = RobotModel(ROBOT)
+    for kw in ({"impact_distance": (-0.01, 0, 0)}, {"impact_impedance": 0.0}, {"brake_time": float("nan")},
+               {"zone": -1.0}, {"max_rows": 0}):
+        with pytest.raises(ValueError):
+            ImpactBound(ROBOT, SCENE, m, **kw)
