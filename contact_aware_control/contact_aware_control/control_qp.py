@@ -3,13 +3,13 @@
 Decision variables, written as increments from the current tick so that the solver's absolute
 tolerance is a tolerance on motion, not on absolute angles::
 
-    x = [ a = q' - q,  b = q_cmd' - q_cmd,  d = f' - f,  s,  r ]      (n, n, m, m, nr)
+    x = [ a = q' - q,  b = q_cmd' - q_cmd,  d = f' - f,  s,  rho ]      (n, n, m, m, nr)
 
 Problem (the paper's contact-aware QP, with a slack ``s`` on the force bound so that the QP
 stays feasible when a force already exceeds the limit, e.g. after an impact):
 
     min   ||q_cmd' - q_ref'||^2 + eps ||q_cmd' - q_cmd||^2 + w_s ||s||^2 + w_1 1^T s
-          + w_s ||Z r||^2 + w_1 Z 1^T r
+          + w_s ||rho||^2 + w_1 1^T rho
     s.t.  Kq (q' - q_cmd') - Ju^T f' = 0              quasi-static impedance balance
           C (f' - f) + Ju (q' - q) = 0                contact dynamics, compliance form
           0 <= f' - s <= f_max,   s >= 0              force bound (f' >= 0 only for
@@ -19,7 +19,7 @@ stays feasible when a force already exceeds the limit, e.g. after an impact):
           sum_{i in g} (f'_i - s_i) <= max(F_g, sum_{i in g} f_i)
                                                       load bound of a band g touching
                                                       several links (not in the paper)
-          G (q' - q) - r <= h,   r >= 0               impact bound: the approach speed of
+          Z G (q' - q) - rho <= Z h,  rho >= 0        impact bound: the approach speed of
                                                       the surface near the nominal cabinet
                                                       (impact_bound, not in the paper)
           |q_cmd' - q_cmd| <= dq_max                  step bound (per tick)
@@ -213,15 +213,18 @@ def add_load_bound(P: _Problem, contacts, groups, f_max):
 
 
 def add_impact_bound(P: _Problem, G, h, Z, w_slack, w_slack_linear):
-    """Inequalities G a - r <= h and r >= 0 (``impact_bound``, (2): the approach speed of the
-    robot's surface near the nominal cabinet, m/s); objective w_s ||Z r||^2 + w_1 Z 1^T r: a
-    speed r above the bound costs as the force ``Z r`` an impact at that speed adds."""
+    """Inequalities Z G a - rho <= Z h and rho >= 0 (``impact_bound``, (2): the approach speed
+    of the robot's surface near the nominal cabinet, G a <= h in m/s, written as the impact
+    force Z G a in N); objective w_s ||rho||^2 + w_1 1^T rho: a speed above the bound costs as
+    the force ``rho`` an impact at that speed adds, priced as the force bound's slack. (With
+    the slack in m/s its weight w_s Z^2, about 1e8, made the problem so ill-conditioned that
+    proxsuite ran out of iterations where a band contact appeared: trial variant 37.)"""
     if not P.nr:
         return
-    P.C[P.impact_rows, P.ia] = G
-    P.u[P.impact_rows] = h
-    P.Hflat[P.diag_r] += 2.0 * w_slack * Z * Z
-    P.g[P.ir] += w_slack_linear * Z
+    P.C[P.impact_rows, P.ia] = Z * G
+    P.u[P.impact_rows] = np.where(h >= 1e19, h, Z * h)
+    P.Hflat[P.diag_r] += 2.0 * w_slack
+    P.g[P.ir] += w_slack_linear
 
 
 def command_box(q_cmd, dq_max_tick, q_min, q_max):
@@ -295,7 +298,12 @@ class ContactAwareQP:
         add_force_bound(P, contacts, f_max, self.w_slack, self.w_slack_linear, self.f_release, relaxed)
         add_load_bound(P, contacts, groups, f_max)
         if impact is not None:
-            add_impact_bound(P, impact[0], impact[1], impact[2], self.w_slack, self.w_slack_linear)
+            # the relaxed retry (a contact model that cannot keep its forces under their caps)
+            # releases the contacts without the impact rows: with them and a rigid contact
+            # appearing while the command ran ahead of the arm, proxsuite did not converge in
+            # 5000 iterations on a recorded tick of a trial (variant 13)
+            G, h = (impact[0], impact[1]) if not relaxed else (np.zeros_like(impact[0]), np.full_like(impact[1], 1e20))
+            add_impact_bound(P, G, h, impact[2], self.w_slack, self.w_slack_linear)
         P.l[:self.n], P.u[:self.n] = lo, hi
 
     def solve(self, q, q_cmd, q_ref, contacts: list[ContactTerm], f_max: float, impact=None) -> QPResult:

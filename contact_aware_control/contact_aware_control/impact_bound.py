@@ -1,4 +1,4 @@
-"""The impact bound of execution: how fast the robot's surface may approach the nominal cabinet.
+"""The impact bound of execution (docs/method.md, M11): how fast the robot's surface may approach the nominal cabinet.
 
 The planner slows its trajectory where a robot point may touch the real cabinet (the nominal
 boxes grown by the pose uncertainty ``impact_distance``) to the impact speed
@@ -160,13 +160,17 @@ class ImpactBound:
                 continue
             gid = int(self.pair[1, k, j])
             pin.computeDistance(self.gm, self.gd, gid)
-            found.append((d, k, j, delta, (p, self.gd.distanceResults[gid].getNearestPoint1())))
+            p_g = self.gd.distanceResults[gid].getNearestPoint1()
+            # one point where both are the same (a repeated row leaves the QP's multipliers
+            # undetermined, and proxsuite then ran out of iterations)
+            points = (p,) if np.linalg.norm(p_g - p) < 1e-3 else (p, p_g)
+            found.append((d, k, j, delta, points))
         found.sort(key=lambda x: x[0])
         v0 = self.v_impact(f_bound)
         r = 0
         for d, k, j, delta, points in found:
             axes = np.nonzero(np.abs(delta) > 1e-6)[0]
-            if r + 2 * len(axes) > self.max_rows:
+            if r + len(points) * len(axes) > self.max_rows:
                 break
             # on an edge or a corner the real face's normal may be any direction in the span
             # of the axes: each gets 1/sqrt(len(axes)) of the speed, so |v| <= v_impact
