@@ -59,8 +59,8 @@ def test_first_impact_below_the_limit_only_with_impact_safe_timing(slow):
 
 def test_the_controllers_impact_bound_slows_a_fast_motion_near_the_nominal_cabinet():
     """The motion at planning speed (over 10 f_max without a bound, above) under the QP's
-    impact bound: the wrist meets the displaced ceiling at a fraction of that. Measured: 17.5 N
-    (1.17 f_max) within the first 200 ms, the first tick's impact under f_max, and the rest
+    impact bound: the wrist meets the displaced ceiling at a fraction of that. Measured: 17.3 N
+    (1.15 f_max) within the first 200 ms, the first tick's impact under f_max, and the rest
     the arm's lead Kq^-1 Dq v pressing on for 15 ms after the impact (the planner's timing,
     which slows every joint, gives 15.2 N). So the bound alone misses 1.1 f_max by 6 %; the
     test holds it to 1.2 f_max, which the unbounded run exceeds 14 times."""

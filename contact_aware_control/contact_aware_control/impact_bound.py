@@ -45,9 +45,9 @@ somewhere between ``p`` and ``p_g``, whose speeds differ where the link turns (a
 displaced bay ceiling at 17.4 N against f_max 15 N with ``p`` alone, ``test_impact``): both
 points get the rows. At most ``max_rows`` rows, the
 nearest first. The rows have a slack in the QP
-(``control_qp.add_impact_bound``): a row that cannot hold within one tick's command step (a
-command far ahead of the arm) costs as a force above its bound, ``Z`` times the speed above
-(2).
+(``control_qp.add_impact_bound``, in force units): a row that cannot hold within one tick's
+command step (a command far ahead of the arm) costs as a force above its bound, ``Z`` times the
+speed above (2).
 """
 from __future__ import annotations
 
