@@ -11,6 +11,8 @@ def test_an_invalid_parameter_stops_the_node_with_its_name(launch):
     ctl = launch("contact_aware_control.controller_node", {"velocity_scale": -1.0}, name="controller")
     assert ctl.wait(60) == 2
     assert "parameter 'velocity_scale' must be > 0.0, <= 1.0, got -1.0" in ctl.output
+    ctl = launch("contact_aware_control.controller_node", {"scene": "no_such_scene"}, name="controller")
+    assert ctl.wait(60) == 2 and "no_such_scene" in ctl.output  # the impact bound's scene
     sim = launch("franka_sim_bridge.sim_bridge_node", {"home": [0.1, 0.2]}, name="sim")
     assert sim.wait(60) == 2 and "parameter 'home' must be empty or have 7 values" in sim.output
 
