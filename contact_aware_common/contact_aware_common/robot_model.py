@@ -13,6 +13,15 @@ import pinocchio as pin
 from .config import RobotConfig
 
 
+def point_jacobian_from(J: np.ndarray, origin: np.ndarray, point) -> np.ndarray:
+    """3 x n translational Jacobian of a world ``point`` on a frame with Jacobian ``J`` (6 x n,
+    world-aligned) and origin ``origin``: v_p = v_o + w x r  =>  J_p = J_v - [r]x J_w (the skew
+    matrix: np.cross is slow on 3-vectors)."""
+    r = np.asarray(point, float) - origin
+    rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    return J[:3] - rx @ J[3:]
+
+
 class RobotModel:
     def __init__(self, robot: RobotConfig):
         self.robot = robot
@@ -59,14 +68,15 @@ class RobotModel:
         fid = name_or_id if isinstance(name_or_id, int) else self.frame_id(name_or_id)
         return self.data.oMf[fid]
 
+    def frame_jacobian(self, link: str) -> tuple[np.ndarray, np.ndarray]:
+        """6 x n Jacobian of ``link``'s frame (world-aligned, after update) and its origin."""
+        fid = self.frame_id(link)
+        return (pin.getFrameJacobian(self.model, self.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED),
+                self.data.oMf[fid].translation)
+
     def point_jacobian(self, link: str, point) -> np.ndarray:
         """3 x n translational Jacobian of a world point fixed to ``link`` (after update)."""
-        fid = self.frame_id(link)
-        J = pin.getFrameJacobian(self.model, self.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        r = np.asarray(point, float) - self.data.oMf[fid].translation
-        # v_p = v_o + w x r  =>  J_p = J_v - [r]x J_w  (the skew matrix: np.cross is slow on 3-vectors)
-        rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-        return J[:3] - rx @ J[3:]
+        return point_jacobian_from(*self.frame_jacobian(link), point)
 
     def reduced_jacobian(self, link: str, point, normal) -> np.ndarray:
         """Ju = n^T J(q, p): 1 x n row."""

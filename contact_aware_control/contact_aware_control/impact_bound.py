@@ -51,12 +51,14 @@ speed above (2).
 """
 from __future__ import annotations
 
+import math
+
 import coal
 import numpy as np
 import pinocchio as pin
 
 from contact_aware_common.config import RobotConfig, SceneConfig
-from contact_aware_common.robot_model import RobotModel
+from contact_aware_common.robot_model import RobotModel, point_jacobian_from
 from contact_aware_common.robot_surface import collision_geometry
 
 NO_ROW = 1e20  # the bound of an unused row
@@ -128,6 +130,7 @@ class ImpactBound:
                     self.pair[g, k, j] = len(gm.collisionPairs)
                     gm.addCollisionPair(pin.CollisionPair(rid, gid))
         self.gm, self.gd = gm, pin.GeometryData(gm)
+        self.pair_ids = self.pair.tolist()  # Python ints: no numpy scalar per lookup in the tick
         self.last: list[tuple[str, str, float]] = []  # (link, box, d) of the last rows
 
     def v_impact(self, f_bound: float) -> float:
@@ -147,27 +150,31 @@ class ImpactBound:
         gap = np.linalg.norm(rel - np.clip(rel, self.lo - self.infl, self.hi + self.infl), axis=2)
         near_k, near_j = np.nonzero(gap - self.sphere_r[:, None] < self.zone)
         found = []
-        for k, j in zip(near_k, near_j):
-            pid = int(self.pair[0, k, j])
+        results, pairs, infl = self.gd.distanceResults, self.pair_ids, self.infl
+        for k, j in zip(near_k.tolist(), near_j.tolist()):
+            pid = pairs[0][k][j]
             pin.computeDistance(self.gm, self.gd, pid)
-            res = self.gd.distanceResults[pid]
+            res = results[pid]
             if res.min_distance <= 0.0:
                 continue  # touching the nominal box: a contact, the force bound's
             p, c = res.getNearestPoint1(), res.getNearestPoint2()
             delta = (c - p) @ self.R                                      # cabinet frame
-            d = float(np.linalg.norm(np.maximum(0.0, np.abs(delta) - self.infl)))
+            e = np.maximum(0.0, np.abs(delta) - infl)
+            d = math.sqrt(e @ e)
             if d >= self.zone:
                 continue
-            gid = int(self.pair[1, k, j])
+            gid = pairs[1][k][j]
             pin.computeDistance(self.gm, self.gd, gid)
-            p_g = self.gd.distanceResults[gid].getNearestPoint1()
+            p_g = results[gid].getNearestPoint1()
             # one point where both are the same (a repeated row leaves the QP's multipliers
             # undetermined, and proxsuite then ran out of iterations)
-            points = (p,) if np.linalg.norm(p_g - p) < 1e-3 else (p, p_g)
+            g = p_g - p
+            points = (p,) if math.sqrt(g @ g) < 1e-3 else (p, p_g)
             found.append((d, k, j, delta, points))
         found.sort(key=lambda x: x[0])
         v0 = self.v_impact(f_bound)
         r = 0
+        jacobians = {}  # one frame Jacobian per link (RobotModel.point_jacobian's, shared)
         for d, k, j, delta, points in found:
             axes = np.nonzero(np.abs(delta) > 1e-6)[0]
             if r + len(points) * len(axes) > self.max_rows:
@@ -175,12 +182,16 @@ class ImpactBound:
             # on an edge or a corner the real face's normal may be any direction in the span
             # of the axes: each gets 1/sqrt(len(axes)) of the speed, so |v| <= v_impact
             share = 1.0 / np.sqrt(len(axes))
+            link = self.links[k]
+            if link not in jacobians:
+                jacobians[link] = self.model.frame_jacobian(link)
+            Jf, origin = jacobians[link]
             for p in points:
-                J = self.model.point_jacobian(self.links[k], p)
+                J = point_jacobian_from(Jf, origin, p)
                 for ax in axes:
                     n_world = self.R[:, ax] * np.sign(delta[ax])
                     G[r] = self.inv_lag * (J.T @ n_world)
                     h[r] = share * (v0 + d / self.brake_time)
-                    self.last.append((self.links[k], self.box_names[j], d))
+                    self.last.append((link, self.box_names[j], d))
                     r += 1
         return G, h
