@@ -31,19 +31,18 @@ that lag). A point ``p`` of link ``l`` then moves along a unit direction ``n`` a
 The geometry is exact: for every robot collision geometry (the description's meshes as convex
 hulls, the finger boxes) whose bounding sphere is within ``zone`` of a grown box, coal gives
 the nearest points ``p`` (robot) and ``c`` (nominal box) and their distance, and the robot's
-point ``p_g`` nearest to the grown box. The real box is
-the nominal one moved by up to ``impact_distance`` along the cabinet's axes (a yaw of 0.05 rad
+point ``p_g`` nearest to the grown box. The real box is the nominal one moved by up to ``impact_distance`` along the cabinet's axes (a yaw of 0.05 rad
 tilts its faces by as much), so a face of it may stand anywhere in the gap between ``p`` and
 ``c``: the rows bound the approach along each cabinet axis ``e_k`` on which ``p`` lies outside
 the nominal box, ``n = sign((c - p)_k) e_k``, and ``d`` is the distance from ``p`` to the grown
 box, ``|max(0, |c - p| - impact_distance)|`` per axis. Where ``p`` is outside the box on
 ``k`` axes (beside an edge or a corner), the real face's normal may lie anywhere in their span,
 so each axis gets ``1/sqrt(k)`` of the bound and the speed along any such normal stays under
-(1). A robot surface already touching the
-nominal box is a contact (the force bound's) and gets no rows. The real face meets the robot
-somewhere between ``p`` and ``p_g``, whose speeds differ where the link turns (a wrist hit the
-displaced bay ceiling at 17.4 N against f_max 15 N with ``p`` alone, ``test_impact``): both
-points get the rows. At most ``max_rows`` rows, the
+(1). A robot surface already touching the nominal box is a contact (the force bound's) and gets
+no rows. The real face meets the robot somewhere between ``p`` and ``p_g``, whose speeds differ
+where the link turns, so both points get the rows (in ``test_impact`` the wrist's peak on the
+displaced ceiling was the same with ``p`` alone, 17.5 N against f_max 15 N: what remains there is
+the arm's lead pressing on after the impact, not the approach). At most ``max_rows`` rows, the
 nearest first. The rows have a slack in the QP
 (``control_qp.add_impact_bound``, in force units): a row that cannot hold within one tick's
 command step (a command far ahead of the arm) costs as a force above its bound, ``Z`` times the
