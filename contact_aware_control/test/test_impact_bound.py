@@ -88,3 +88,25 @@ def test_bad_options_are_refused():
                {"zone": -1.0}, {"max_rows": 0}):
         with pytest.raises(ValueError):
             ImpactBound(ROBOT, SCENE, m, **kw)
+
+
+def test_the_trajectory_clock_slows_where_the_reference_would_break_the_rows():
+    """ControllerCore._impact_rate: a reference moving the hand down onto the bay floor fast is
+    slowed (the clock's rate below 1, to what keeps the rows); the same motion away from the
+    floor, and the same motion without the bound, run at rate 1."""
+    from contact_aware_control.controller import ControllerCore
+    from contact_aware_control.trajectory import JointTrajectory
+
+    q, ib, m = _hand_above_floor()
+    J = m.point_jacobian("panda_hand", m.frame_pose("panda_hand").translation)
+    down = np.linalg.pinv(J) @ np.array([0.0, 0.0, -0.05])  # 5 cm down over 0.1 s: 0.5 m/s
+    rates = {}
+    for name, goal, bound in (("down", q + down, True), ("up", q - down, True), ("unbounded", q + down, False)):
+        core = ControllerCore(ROBOT, law="qp", f_max=15.0, impact_bound={"scene": SCENE} if bound else None)
+        core.tick(0.0, q, [])
+        core.start(JointTrajectory([0.0, 0.1], [q, goal]), 0.0)
+        out = core.tick(0.001, q, [])
+        assert not out.held and np.all(np.isfinite(out.q_cmd))
+        rates[name] = out.clock_rate
+    assert 0.0 < rates["down"] < 0.5, rates
+    assert rates["up"] == 1.0 and rates["unbounded"] == 1.0, rates
