@@ -370,6 +370,14 @@ class SceneConfig:
         raise KeyError(name)
 
 
+def load_scene_for(robot: "RobotConfig", name_or_path: str) -> SceneConfig:
+    """``load_scene``, and a ConfigError when the scene is for another robot."""
+    scene = load_scene(name_or_path)
+    if scene.robot != robot.name:
+        raise ConfigError(f"scene '{scene.name}' is for robot '{scene.robot}', not '{robot.name}'")
+    return scene
+
+
 def load_scene(name_or_path: str = "stowing") -> SceneConfig:
     path = resolve_config_file(name_or_path, "scenes")
     s = _load_yaml(path, "scene")

@@ -18,7 +18,6 @@ from .control_qp import ContactAwareQP, ContactTerm, QPResult, command_box
 
 class ContactAwareLaw:
     name = "qp"
-    uses_impact_bound = True  # the baselines have no impact bound (``impact``: ignored)
 
     def __init__(self, Kq, q_min, q_max, dq_max_tick, eps=1e-4):
         self.qp = ContactAwareQP(Kq, q_min, q_max, dq_max_tick, eps=eps)
@@ -29,13 +28,12 @@ class ContactAwareLaw:
 
 class PlainTracking:
     name = "plain"
-    uses_impact_bound = False
 
     def __init__(self, Kq, q_min, q_max, dq_max_tick, **_):
         self.q_min, self.q_max = np.asarray(q_min, float), np.asarray(q_max, float)
         self.dq = np.broadcast_to(np.asarray(dq_max_tick, float), self.q_min.shape).copy()
 
-    def command(self, q, q_cmd, q_ref, contacts, f_max, impact=None) -> QPResult:
+    def command(self, q, q_cmd, q_ref, contacts, f_max) -> QPResult:
         t0 = time.perf_counter()
         lo, hi = command_box(q_cmd, self.dq, self.q_min, self.q_max)
         b = np.clip(np.asarray(q_ref) - q_cmd, lo, hi)
@@ -45,14 +43,13 @@ class PlainTracking:
 
 class NullSpaceForceRegulation:
     name = "nullspace"
-    uses_impact_bound = False
 
     def __init__(self, Kq, q_min, q_max, dq_max_tick, f_desired=5.0, k_f=2e-4, **_):
         self.q_min, self.q_max = np.asarray(q_min, float), np.asarray(q_max, float)
         self.dq = np.broadcast_to(np.asarray(dq_max_tick, float), self.q_min.shape).copy()
         self.f_d, self.k_f = float(f_desired), float(k_f)
 
-    def command(self, q, q_cmd, q_ref, contacts, f_max, impact=None) -> QPResult:
+    def command(self, q, q_cmd, q_ref, contacts, f_max) -> QPResult:
         t0 = time.perf_counter()
         e = np.asarray(q_ref) - q_cmd
         if contacts:

@@ -40,6 +40,7 @@ import numpy as np
 import proxsuite
 
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+NO_ROW = 1e20  # the bound of an unused impact-bound row
 
 
 @dataclass
@@ -222,7 +223,7 @@ def add_impact_bound(P: _Problem, G, h, Z, w_slack, w_slack_linear):
     if not P.nr:
         return
     P.C[P.impact_rows, P.ia] = Z * G
-    P.u[P.impact_rows] = np.where(h >= 1e19, h, Z * h)
+    P.u[P.impact_rows] = np.where(h >= NO_ROW, NO_ROW, Z * h)
     P.Hflat[P.diag_r] += 2.0 * w_slack
     P.g[P.ir] += w_slack_linear
 
@@ -302,7 +303,7 @@ class ContactAwareQP:
             # releases the contacts without the impact rows: with them and a rigid contact
             # appearing while the command ran ahead of the arm, proxsuite did not converge in
             # 5000 iterations on a recorded tick of a trial (variant 13)
-            G, h = (impact[0], impact[1]) if not relaxed else (np.zeros_like(impact[0]), np.full_like(impact[1], 1e20))
+            G, h = (impact[0], impact[1]) if not relaxed else (np.zeros_like(impact[0]), np.full_like(impact[1], NO_ROW))
             add_impact_bound(P, G, h, impact[2], self.w_slack, self.w_slack_linear)
         P.l[:self.n], P.u[:self.n] = lo, hi
 

@@ -129,9 +129,10 @@ class ControllerCore:
         kw = {"eps": eps} if law == "qp" else {}
         kw.update(law_kw)
         self.law = LAWS[law](robot.stiffness, robot.q_min, robot.q_max, self.dq_max_tick, **kw)
-        # the approach speed of the surface near the nominal cabinet (the QP law only)
+        # the approach speed of the surface near the nominal cabinet (the contact-aware law
+        # only, like the force clock below: the baselines track as a joint impedance would)
         self.impact_bound = None
-        if impact_bound is not None and self.law.uses_impact_bound:
+        if impact_bound is not None and law == "qp":
             opts = dict(impact_bound)
             self.impact_bound = ImpactBound(robot, opts.pop("scene"), self.model, **opts)
         # the trajectory clock stands at the force bound and retreats above it (module
@@ -282,13 +283,12 @@ class ControllerCore:
             return 1.0
         return float(max(0.0, min(1.0, (h[fast] / u[fast]).min())))
 
-    def contact_terms(self, q, contacts: list[ContactInput], q_contacts=None, updated=False) -> list[ContactTerm]:
+    def contact_terms(self, q, contacts: list[ContactInput], q_contacts=None) -> list[ContactTerm]:
         """Reduced Jacobians at q. Contacts measured at an earlier state ``q_contacts`` (one or
         two ticks of transport delay) are brought forward with their own contact model,
         f(q) = f(q_c) - Kc Ju (q - q_c), for soft contacts (rigid ones need no correction:
-        the robot cannot have moved along their normal). ``updated``: the model is at q already."""
-        if not updated:
-            self.model.update(q)
+        the robot cannot have moved along their normal). The model must be at q (``tick``
+        updates it once a tick)."""
         terms = []
         for c in contacts:
             Ju = self.model.reduced_jacobian(c.link, c.position, c.normal)
@@ -320,8 +320,9 @@ class ControllerCore:
         f_bound = self.f_max * (1.0 - self.force_margin)
         held = bool(hold_reason) or contacts is None or not finite
         impact = None
+        if not held:
+            self.model.update(q)  # once a tick: the impact bound's rows and the contact terms
         if self.impact_bound is not None and not held:
-            self.model.update(q)
             G, h = self.impact_bound.rows(f_bound)
             impact = (G, h, self.impact_bound.Z)
         rate = 1.0 if held else self._force_rate(contacts, f_bound)
@@ -338,7 +339,7 @@ class ControllerCore:
             res = QPResult(self.q_cmd.copy(), self.q_cmd.copy(), np.zeros(0), 1, reason, 0.0)
             return TickOutput(self.q_cmd.copy(), q_ref, res, True, reason, forces, self.clock_rate)
         try:
-            terms = self.contact_terms(q, contacts, q_contacts, updated=impact is not None)
+            terms = self.contact_terms(q, contacts, q_contacts)
         except ValueError as e:
             res = QPResult(self.q_cmd.copy(), self.q_cmd.copy(), np.zeros(0), 1, str(e), 0.0)
             return TickOutput(self.q_cmd.copy(), q_ref, res, True, str(e), forces, self.clock_rate)
@@ -358,7 +359,9 @@ class ControllerCore:
             if self._in_load(key[0], key[1]):
                 term.group = key[1]
         self._bias = bias  # contacts that ended are forgotten
-        res = self.law.command(q, self.q_cmd, self.aim(t, q_ref), terms, f_bound, impact)
+        aim = self.aim(t, q_ref)
+        res = (self.law.command(q, self.q_cmd, aim, terms, f_bound, impact) if impact is not None
+               else self.law.command(q, self.q_cmd, aim, terms, f_bound))
         self._pred = ({k: float(f) for k, f in zip(keys, res.f_pred)} if len(res.f_pred) == len(keys) else {})
         q_next = res.q_cmd
         if res.status != 0:

@@ -34,7 +34,7 @@ from contact_aware_msgs.action import ExecuteTrajectory  # noqa: E402
 from contact_aware_msgs.msg import ContactArray, ControllerStatus  # noqa: E402
 from contact_aware_common import ros_interface as ri  # noqa: E402
 from contact_aware_common import parameters  # noqa: E402
-from contact_aware_common.config import ConfigError, load_robot, load_scene  # noqa: E402
+from contact_aware_common.config import ConfigError, load_robot, load_scene_for  # noqa: E402
 
 from .contact_input import ContactLimits, admit  # noqa: E402
 from .controller import ControllerCore  # noqa: E402
@@ -69,10 +69,7 @@ class ControllerNode(Node):
         kw = {"f_desired": float(gp("nullspace_force"))} if law == "nullspace" else {}
         impact = None
         if gp("scene"):  # the impact bound near the scene's nominal cabinet (impact_bound)
-            scene = load_scene(gp("scene"))
-            if scene.robot != self.robot.name:
-                raise ConfigError(f"scene '{scene.name}' is for robot '{scene.robot}', not '{self.robot.name}'")
-            impact = {"scene": scene, "impact_distance": [float(x) for x in gp("impact_distance")],
+            impact = {"scene": load_scene_for(self.robot, gp("scene")), "impact_distance": [float(x) for x in gp("impact_distance")],
                       "impact_impedance": float(gp("impact_impedance")),
                       "brake_time": float(gp("impact_brake_time")), "zone": float(gp("impact_zone"))}
         self.core = ControllerCore(self.robot, law=law, f_max=self.f_max,

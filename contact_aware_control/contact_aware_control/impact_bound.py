@@ -60,7 +60,8 @@ from contact_aware_common.config import RobotConfig, SceneConfig
 from contact_aware_common.robot_model import RobotModel, point_jacobian_from
 from contact_aware_common.robot_surface import collision_geometry
 
-NO_ROW = 1e20  # the bound of an unused row
+from .control_qp import NO_ROW
+
 
 
 def _bounding_sphere(geom) -> tuple[np.ndarray, float]:
@@ -118,18 +119,19 @@ class ImpactBound:
         pos = np.array([b.pos for b in scene.boxes], float)
         half = np.array([b.size for b in scene.boxes], float) / 2
         self.lo, self.hi = pos - half, pos + half       # cabinet frame
+        self.glo, self.ghi = self.lo - infl, self.hi + infl  # the grown boxes
         # collision pairs of every moving geometry with every nominal box and grown box
-        self.pair = np.zeros((2, len(self.robot_geoms), len(scene.boxes)), int)
+        # pair_ids[g][k][j]: robot geometry k with box j, nominal (g 0) or grown (g 1)
+        self.pair_ids = [[[0] * len(scene.boxes) for _ in self.robot_geoms] for _ in range(2)]
         for j, b in enumerate(scene.boxes):
             M = pin.SE3(self.R, self.R @ pos[j] + self.t)
             for g, grow in enumerate((0.0, 2.0 * infl)):
                 box = coal.Box(*(np.asarray(b.size, float) + grow))
                 gid = gm.addGeometryObject(pin.GeometryObject(f"cabinet/{b.name}/{g}", 0, 0, M, box))
                 for k, rid in enumerate(self.robot_geoms):
-                    self.pair[g, k, j] = len(gm.collisionPairs)
+                    self.pair_ids[g][k][j] = len(gm.collisionPairs)
                     gm.addCollisionPair(pin.CollisionPair(rid, gid))
         self.gm, self.gd = gm, pin.GeometryData(gm)
-        self.pair_ids = self.pair.tolist()  # Python ints: no numpy scalar per lookup in the tick
         self.last: list[tuple[str, str, float]] = []  # (link, box, d) of the last rows
 
     def v_impact(self, f_bound: float) -> float:
@@ -146,7 +148,7 @@ class ImpactBound:
         oMg = self.gd.oMg
         centres = np.array([oMg[i].act(c) for i, c in zip(self.robot_geoms, self.sphere_c)])
         rel = ((centres - self.t) @ self.R)[:, None, :]                   # cabinet frame
-        gap = np.linalg.norm(rel - np.clip(rel, self.lo - self.infl, self.hi + self.infl), axis=2)
+        gap = np.linalg.norm(rel - np.clip(rel, self.glo, self.ghi), axis=2)
         near_k, near_j = np.nonzero(gap - self.sphere_r[:, None] < self.zone)
         found = []
         results, pairs, infl = self.gd.distanceResults, self.pair_ids, self.infl

@@ -33,7 +33,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from contact_aware_msgs.msg import Contact, ContactArray  # noqa: E402
 from contact_aware_common import parameters  # noqa: E402
 from contact_aware_common import ros_interface as ri  # noqa: E402
-from contact_aware_common.config import ConfigError, load_robot, load_scene  # noqa: E402
+from contact_aware_common.config import ConfigError, load_robot, load_scene, load_scene_for  # noqa: E402
 
 from .contact_localization import UNDECIDED, ContactLocalizer  # noqa: E402
 
@@ -120,9 +120,7 @@ class LocalizerNode(Node):
         super().__init__("contact_localizer")
         v = parameters.declare_from(self, SCHEMA)  # params/localizer.yaml: types, ranges, read-only
         self.robot = load_robot(v.robot)
-        scene = load_scene(v.scene)
-        if scene.robot != self.robot.name:
-            raise ConfigError(f"scene '{scene.name}' is for robot '{scene.robot}', not '{self.robot.name}'")
+        scene = load_scene_for(self.robot, v.scene)
         try:
             self.core = ContactLocalizer(
                 self.robot, scene, candidate_distance=v.candidate_distance, refresh_states=v.refresh_states,
