@@ -50,18 +50,17 @@ speed above (2).
 """
 from __future__ import annotations
 
-import math
-
 import coal
 import numpy as np
 import pinocchio as pin
 
 from contact_aware_common.config import RobotConfig, SceneConfig
-from contact_aware_common.robot_model import RobotModel, point_jacobian_from
+from contact_aware_common.robot_model import RobotModel
 from contact_aware_common.robot_surface import collision_geometry
 
 from .control_qp import NO_ROW
 
+_YZX, _ZXY = [1, 2, 0], [2, 0, 1]  # a x b = a[YZX] b[ZXY] - a[ZXY] b[YZX]
 
 
 def _bounding_sphere(geom) -> tuple[np.ndarray, float]:
@@ -113,8 +112,16 @@ class ImpactBound:
             self.robot_geoms.append(i)
             self.links.append(model.model.frames[obj.parentFrame].name)
             spheres.append(_bounding_sphere(obj.geometry))
-        self.sphere_c = np.array([c for c, _ in spheres])
         self.sphere_r = np.array([r for _, r in spheres])
+        # the broad phase places the spheres' centres with their joints' poses: the centre in
+        # the joint's frame, and for each geometry its joint's index in ``joints``
+        self.joints = sorted({gm.geometryObjects[i].parentJoint for i in self.robot_geoms})
+        self.geom_joint = np.array([self.joints.index(gm.geometryObjects[i].parentJoint) for i in self.robot_geoms])
+        self.sphere_c = np.array([np.append(gm.geometryObjects[i].placement.act(c), 1.0)  # homogeneous
+                                  for i, (c, _) in zip(self.robot_geoms, spheres)])
+        # the links whose Jacobians make the rows, and each geometry's link in that list
+        self.link_names = sorted(set(self.links))
+        self.geom_link = np.array([self.link_names.index(name) for name in self.links])
         self.box_names = [b.name for b in scene.boxes]
         pos = np.array([b.pos for b in scene.boxes], float)
         half = np.array([b.size for b in scene.boxes], float) / 2
@@ -133,6 +140,9 @@ class ImpactBound:
                     gm.addCollisionPair(pin.CollisionPair(rid, gid))
         self.gm, self.gd = gm, pin.GeometryData(gm)
         self.last: list[tuple[str, str, float]] = []  # (link, box, d) of the last rows
+        self.last_points = np.zeros((0, 3))   # their robot points p (world)
+        self.last_normals = np.zeros((0, 3))  # and directions n (world)
+        self._no_rows = np.full(self.max_rows, NO_ROW)
 
     def v_impact(self, f_bound: float) -> float:
         """m/s, the approach speed at which an impact peaks at ``f_bound``."""
@@ -140,59 +150,83 @@ class ImpactBound:
 
     def rows(self, f_bound: float) -> tuple[np.ndarray, np.ndarray]:
         """``(G, h)`` (max_rows x n, max_rows): the rows ``G a <= h`` of (2) at the model's last
-        update (``RobotModel.update``); unused rows are zero with the bound ``NO_ROW``."""
+        update (``RobotModel.update``); unused rows are zero with the bound ``NO_ROW``.
+
+        The per-pair work is two coal distances; the rest is done for all pairs and rows at
+        once (the row of a point ``p`` of a link with origin ``o`` along ``n``:
+        ``n^T J_p = n^T J_v + ((p - o) x n)^T J_w``, from ``v_p = v_o + w x (p - o)``)."""
         G = np.zeros((self.max_rows, self.n))
-        h = np.full(self.max_rows, NO_ROW)
-        self.last = []
-        pin.updateGeometryPlacements(self.model.model, self.model.data, self.gm, self.gd)
-        oMg = self.gd.oMg
-        centres = np.array([oMg[i].act(c) for i, c in zip(self.robot_geoms, self.sphere_c)])
+        h = self._no_rows.copy()
+        self.last, self.last_points, self.last_normals = [], self.last_points[:0], self.last_normals[:0]
+        model, data = self.model.model, self.model.data
+        # broad phase: bounding spheres within the zone of a grown box
+        oMi = data.oMi
+        H = np.array([oMi[j].homogeneous for j in self.joints])[self.geom_joint]
+        centres = np.einsum("gab,gb->ga", H[:, :3], self.sphere_c)           # world
         rel = ((centres - self.t) @ self.R)[:, None, :]                   # cabinet frame
-        gap = np.linalg.norm(rel - np.clip(rel, self.glo, self.ghi), axis=2)
+        out = rel - np.minimum(np.maximum(rel, self.glo), self.ghi)
+        gap = np.sqrt(np.einsum("gjc,gjc->gj", out, out))
         near_k, near_j = np.nonzero(gap - self.sphere_r[:, None] < self.zone)
-        found = []
-        results, pairs, infl = self.gd.distanceResults, self.pair_ids, self.infl
-        for k, j in zip(near_k.tolist(), near_j.tolist()):
-            pid = pairs[0][k][j]
-            pin.computeDistance(self.gm, self.gd, pid)
-            res = results[pid]
+        if not near_k.size:
+            return G, h
+        # narrow phase: the nearest points to the nominal and to the grown box
+        pin.updateGeometryPlacements(model, data, self.gm, self.gd)
+        gm, gd, nominal, grown = self.gm, self.gd, self.pair_ids[0], self.pair_ids[1]
+        m = near_k.size
+        P, C, Pg = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
+        touching = np.zeros(m, bool)
+        for i, (k, j) in enumerate(zip(near_k.tolist(), near_j.tolist())):
+            res = pin.computeDistance(gm, gd, nominal[k][j])
             if res.min_distance <= 0.0:
-                continue  # touching the nominal box: a contact, the force bound's
-            p, c = res.getNearestPoint1(), res.getNearestPoint2()
-            delta = (c - p) @ self.R                                      # cabinet frame
-            e = np.maximum(0.0, np.abs(delta) - infl)
-            d = math.sqrt(e @ e)
-            if d >= self.zone:
+                touching[i] = True  # touching the nominal box: a contact, the force bound's
                 continue
-            gid = pairs[1][k][j]
-            pin.computeDistance(self.gm, self.gd, gid)
-            p_g = results[gid].getNearestPoint1()
-            # one point where both are the same (a repeated row leaves the QP's multipliers
-            # undetermined, and proxsuite then ran out of iterations)
-            g = p_g - p
-            points = (p,) if math.sqrt(g @ g) < 1e-3 else (p, p_g)
-            found.append((d, k, j, delta, points))
-        found.sort(key=lambda x: x[0])
-        v0 = self.v_impact(f_bound)
-        r = 0
-        jacobians = {}  # one frame Jacobian per link (RobotModel.point_jacobian's, shared)
-        for d, k, j, delta, points in found:
-            axes = np.nonzero(np.abs(delta) > 1e-6)[0]
-            if r + len(points) * len(axes) > self.max_rows:
-                break
-            # on an edge or a corner the real face's normal may be any direction in the span
-            # of the axes: each gets 1/sqrt(len(axes)) of the speed, so |v| <= v_impact
-            share = 1.0 / np.sqrt(len(axes))
-            link = self.links[k]
-            if link not in jacobians:
-                jacobians[link] = self.model.frame_jacobian(link)
-            Jf, origin = jacobians[link]
-            for p in points:
-                J = point_jacobian_from(Jf, origin, p)
-                for ax in axes:
-                    n_world = self.R[:, ax] * np.sign(delta[ax])
-                    G[r] = self.inv_lag * (J.T @ n_world)
-                    h[r] = share * (v0 + d / self.brake_time)
-                    self.last.append((link, self.box_names[j], d))
-                    r += 1
+            P[i], C[i] = res.getNearestPoint1(), res.getNearestPoint2()
+            Pg[i] = pin.computeDistance(gm, gd, grown[k][j]).getNearestPoint1()
+        delta = (C - P) @ self.R                                           # cabinet frame
+        e = np.maximum(0.0, np.abs(delta) - self.infl)
+        d = np.sqrt(np.einsum("ij,ij->i", e, e))
+        keep = np.nonzero(~touching & (d < self.zone))[0]
+        if not keep.size:
+            return G, h
+        keep = keep[np.argsort(d[keep], kind="stable")]                   # the nearest first
+        # one point where p and p_g are the same (a repeated row leaves the QP's multipliers
+        # undetermined, and proxsuite then ran out of iterations)
+        dp = Pg[keep] - P[keep]
+        two = np.einsum("ij,ij->i", dp, dp) >= 1e-6
+        outside = np.abs(delta[keep]) > 1e-6                              # the axes of each pair
+        n_axes = outside.sum(axis=1)
+        # the nearest pairs whose rows fit, up to the first that does not
+        fits = np.cumsum(n_axes * (1 + two)) <= self.max_rows
+        stop = keep.size if fits.all() else int(np.argmin(fits))
+        # the rows (pair, point, axis) in that order: the point nearest to the nominal box,
+        # then the one nearest to the grown box, each along the axes the pair is outside on
+        which = np.zeros((stop, 2, 3), bool)
+        which[:, 0] = outside[:stop]
+        which[:, 1] = outside[:stop] & two[:stop, None]
+        s, second, ax = np.nonzero(which)
+        r = s.size
+        if not r:
+            return G, h
+        i = keep[s]
+        pts = np.where(second[:, None], Pg[i], P[i])
+        N = self.R.T[ax] * np.sign(delta[i, ax])[:, None]                  # world
+        # on an edge or a corner the real face's normal may be any direction in the span of
+        # the axes: each gets 1/sqrt(len(axes)) of the speed, so |v| <= v_impact
+        share = 1.0 / np.sqrt(n_axes[s])
+        h[:r] = share * (self.v_impact(f_bound) + d[i] / self.brake_time)
+        # one world-aligned frame Jacobian per link
+        li = self.geom_link[near_k[i]]
+        Jf = np.zeros((len(self.link_names), 6, self.n))
+        origin = np.zeros((len(self.link_names), 3))
+        for l in set(li.tolist()):
+            Jf[l], origin[l] = self.model.frame_jacobian(self.link_names[l])
+        a = pts - origin[li]
+        W = np.empty((r, 6))  # (n, (p - o) x n): the wrench whose power is n^T v_p
+        W[:, :3] = N
+        W[:, 3:] = a[:, _YZX] * N[:, _ZXY] - a[:, _ZXY] * N[:, _YZX]
+        G[:r] = self.inv_lag * np.einsum("ra,rab->rb", W, Jf[li])
+        links, names = self.links, self.box_names
+        self.last = [(links[k], names[j], dist) for k, j, dist in
+                     zip(near_k[i].tolist(), near_j[i].tolist(), d[i].tolist())]
+        self.last_points, self.last_normals = pts, N
         return G, h

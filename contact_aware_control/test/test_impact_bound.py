@@ -110,3 +110,32 @@ def test_the_trajectory_clock_slows_where_the_reference_would_break_the_rows():
         rates[name] = out.clock_rate
     assert 0.0 < rates["down"] < 0.5, rates
     assert rates["up"] == 1.0 and rates["unbounded"] == 1.0, rates
+
+
+def test_each_row_is_the_approach_speed_of_its_point_along_its_normal():
+    """Each row (assembled for all rows at once) is n^T J(q, p) Dq^-1 Kq of its robot point p
+    (RobotModel.point_jacobian), n is a cabinet axis pointing from p towards its nominal box,
+    and its bound is v0 + d / T_brake, d being p's distance to the grown box, shared over the
+    axes p is outside the nominal box on."""
+    q, ib, m = _hand_above_floor()
+    G, h = ib.rows(F)
+    used = np.nonzero(h < NO_ROW)[0]
+    assert used.size >= 2 and len(ib.last) == used.size == len(ib.last_points)
+    m.update(q)
+    v0 = F / ib.Z
+    first = None  # the first row of each pair is made for p, the point nearest to the nominal box
+    for r in used:
+        link, box, d = ib.last[r]
+        p, n = ib.last_points[r], ib.last_normals[r]
+        np.testing.assert_allclose(G[r], ib.inv_lag * (n @ m.point_jacobian(link, p)), rtol=1e-9, atol=1e-12)
+        if first is None or ib.last[first] != ib.last[r]:
+            first = r
+        j = ib.box_names.index(box)
+        pc = (ib.last_points[first] - ib.t) @ ib.R                         # cabinet frame
+        to_box = np.clip(pc, ib.lo[j], ib.hi[j]) - pc
+        ax = int(np.argmax(np.abs(n @ ib.R)))
+        assert np.isclose(abs(n @ ib.R[:, ax]), 1.0)                       # a cabinet axis
+        assert to_box[ax] * (n @ ib.R[:, ax]) > 0.0                        # towards the box
+        assert np.isclose(d, np.linalg.norm(np.clip(pc, ib.glo[j], ib.ghi[j]) - pc), atol=1e-6)
+        outside = np.abs(to_box) > 1e-6
+        assert np.isclose(h[r], (v0 + d / ib.brake_time) / np.sqrt(outside.sum()), rtol=1e-6)
