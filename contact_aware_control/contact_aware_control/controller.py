@@ -12,13 +12,15 @@ trajectory the reference is). The trajectory's clock runs at the rate of the goa
 * it stands still while the core holds for its inputs, so that a trajectory resumes where it
   was held;
 * it stands still while a contact force is at its bound (``f_i >= f_bound_i``, until every
-  force is ``force_margin f_max`` under its bound): the QP is then what keeps the force, and a
+  force is ``force_margin`` times its cap under its bound): the QP is then what keeps the force, and a
   reference that runs on while the arm is blocked leaves the command ever further ahead of the
   arm (0.25 rad in a trial run), whose impedance then pushes through every error of the
   contact model (friction along a wall, a band sliding on the link) at several times f_max;
 * it runs backwards, at the trajectory's own speed, while a force is above its bound by more
-  than ``force_margin f_max`` (above f_max for the links that may push): the reference
-  retraces the path that led into the contact until the force is back at its bound.
+  than ``force_margin`` times its cap (above f_max for the links that may push; above
+  ``(1 + force_margin) restricted_link_force`` for a restricted link such as a finger on a
+  band): the reference retraces the path that led into the contact until the force is back at
+  its bound.
 
 The goal monitor measures progress and settle time on the goal's clock. It also keeps the recent
 joint states by stamp, so that contacts measured at an earlier state (the transport delay of
@@ -170,12 +172,18 @@ class ControllerCore:
         """s, the tick time since :meth:`start` less the time held for the inputs, at the last tick."""
         return self._elapsed
 
+    def _restricted(self, link: str, obj: str) -> bool:
+        """A link outside band_contact_links on anything but a cabinet part (a finger on a band)."""
+        return link not in self.band_links and not obj.startswith(RIGID_OBJECT_PREFIX)
+
     def _bound_of(self, link: str, obj: str, f_bound: float) -> float:
-        """A contact's force bound: ``f_bound``, or ``restricted_link_force`` for a link outside
-        band_contact_links on anything but a cabinet part."""
-        if link not in self.band_links and not obj.startswith(RIGID_OBJECT_PREFIX):
-            return min(f_bound, self.restricted_link_force)
-        return f_bound
+        """A contact's force bound: ``f_bound`` (under f_max), at most its cap (``_cap_of``)."""
+        return min(f_bound, self._cap_of(link, obj))
+
+    def _cap_of(self, link: str, obj: str) -> float:
+        """The force a contact must not pass: f_max, or ``restricted_link_force`` for a restricted
+        link. The clock's margins are ``force_margin`` times it."""
+        return min(self.f_max, self.restricted_link_force) if self._restricted(link, obj) else self.f_max
 
     def _in_load(self, link: str, obj: str) -> bool:
         """Whether a contact counts in its band's load bound: a band link on a band. A
@@ -190,17 +198,21 @@ class ControllerCore:
         (``control_qp.add_load_bound``)."""
         if not contacts or not self.force_clock:
             return 1.0
-        excess = max(c.force - self._bound_of(c.link, c.object, f_bound) for c in contacts)
+        # each force's excess over its bound, against its own margin (force_margin times its
+        # cap): a finger's margin is 0.1 N over its 2 N bound, not 0.05 f_max (the first version
+        # let a finger sit on a band at 2.8 N, 1.4 times its bound, without retreating)
+        m = self.force_margin
+        items = [(c.force - self._bound_of(c.link, c.object, f_bound), m * self._cap_of(c.link, c.object))
+                 for c in contacts]
         if self.band_load_bound:
-            loads: dict[str, list[float]] = {}
+            loads: dict[str, float] = {}
             for c in contacts:
                 if self._in_load(c.link, c.object):
                     loads[c.object] = loads.get(c.object, 0.0) + c.force
-            excess = max([excess] + [total - f_bound for total in loads.values()])
-        band = self.force_margin * self.f_max  # f_max - f_bound: over it the reference retreats
-        if excess > band:
+            items += [(total - f_bound, m * self.f_max) for total in loads.values()]
+        if any(e > margin for e, margin in items):  # over its cap: the reference retreats
             return -1.0
-        if excess >= 0.0 or (self.clock_rate <= 0.0 and excess > -band):
+        if any(e >= 0.0 or (self.clock_rate <= 0.0 and e > -margin) for e, margin in items):
             return 0.0
         return 1.0
 
@@ -353,9 +365,13 @@ class ControllerCore:
             # QP (a phantom contact whose force never answers the arm wound the bias up to
             # 216 N, and every tick then ran the solver to its iteration limit: a median of
             # 22 ms a tick)
-            b = min(b, f_bound)
+            own = self._bound_of(key[0], key[1], f_bound)
+            b = min(b, own)
             bias[key] = b
-            term.f_max = self._bound_of(key[0], key[1], f_bound - max(0.0, b))
+            # the bias lowers the contact's own bound (a restricted link's too: taken off
+            # f_bound before the min with restricted_link_force, it changed nothing there, and a
+            # finger the QP predicted at 2.0 N stayed at 2.6-2.8 N on a band in a trial)
+            term.f_max = own - max(0.0, b)
             if self._in_load(key[0], key[1]):
                 term.group = key[1]
         self._bias = bias  # contacts that ended are forgotten

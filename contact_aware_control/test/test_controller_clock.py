@@ -48,13 +48,39 @@ def test_clock_runs_waits_at_the_bound_retreats_above_the_limit_and_resumes():
     np.testing.assert_allclose(c.reference(1.4), c.trajectory(s[-1]))
 
 
-def test_a_restricted_link_waits_at_its_own_bound():
+def test_a_restricted_link_waits_at_its_own_bound_and_retreats_over_its_own_margin():
+    """A finger on a band (restricted, 2 N): the clock waits at 2.05 N and retraces the path at
+    2.5 N, over 2 N + force_margin x 2 N. With the margin of f_max (0.75 N here, 1 N at f_max
+    20 N) a finger sat on a trial's band at 2.8 N while the clock only waited."""
     c, q0 = core()
     drive(c, q0, [None] * 200)
-    s = drive(c, q0, [2.5] * 100, t0=0.2, link="panda_leftfinger", obj="band_low")  # bound 2 N
+    s = drive(c, q0, [2.05] * 100, t0=0.2, link="panda_leftfinger", obj="band_low")
     assert np.ptp(s) == pytest.approx(0.0, abs=1e-9) and s[0] == pytest.approx(0.2, abs=1e-9)
-    s = drive(c, q0, [3.5] * 100, t0=0.3, link="panda_leftfinger", obj="band_low")  # over 2 + 0.75 N
+    s = drive(c, q0, [2.5] * 100, t0=0.3, link="panda_leftfinger", obj="band_low")
     assert s[-1] == pytest.approx(0.1, abs=1e-6)
+    s = drive(c, q0, [1.95] * 100, t0=0.4, link="panda_leftfinger", obj="band_low")  # within the margin
+    assert np.ptp(s) == pytest.approx(0.0, abs=1e-9)
+    s = drive(c, q0, [1.85] * 100, t0=0.5, link="panda_leftfinger", obj="band_low")  # under it: runs
+    assert s[-1] - s[0] == pytest.approx(0.099, abs=1e-6)
+
+
+def test_the_prediction_bias_lowers_a_restricted_links_bound():
+    """A finger whose measured force stays above what the QP predicts (the arm does not move:
+    the contact model is wrong by 0.6 N and more) learns the bias, and the QP then predicts the
+    finger under its 2 N bound by it. Taking the bias off f_bound before the min with the
+    finger's 2 N, as the first version did, left the bound at 2 N: in a trial the QP predicted
+    2.0 N on every tick while the finger stayed at 2.6-2.8 N."""
+    c, q0 = core()
+    c.model.update(q0)
+    p = c.model.frame_pose("panda_leftfinger").translation
+    finger = [ContactInput("panda_leftfinger", p, np.array([1.0, 0.0, 0.0]), 2.6, 800.0, "band_low", 0.0)]
+    preds = []
+    for i in range(400):
+        out = c.tick((i + 1) * 1e-3, q0, finger)
+        preds.append(float(out.result.f_pred[0]))
+    assert preds[0] == pytest.approx(2.0, abs=0.05)   # at first at the bound
+    assert preds[-1] < 1.5                            # then under it by the learned bias
+    assert min(preds) >= -1e-6                        # never a bound below zero
 
 
 def test_the_baseline_laws_track_their_trajectory_whatever_the_force():
