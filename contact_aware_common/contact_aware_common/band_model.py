@@ -8,10 +8,11 @@ robot surface on the mode's side.
 
 The robot surface is the set of collision-mesh vertices (``PlanningScene``), offset by the band
 radius. In the band plane (coordinate ``s`` along b0->b1, ``h`` up), the taut band is the lower
-(mode 1) or upper (mode 2) boundary of the convex hull of the anchors and the crossing points,
-so the graph of the robot surface is built on the hull's vertices (scipy ``ConvexHull``): an
-edge joins two nodes when no surface point lies on the wrong side of the segment between them,
-its weight is the 3-D distance, and scipy's Dijkstra (``csgraph.dijkstra``) finds the band.
+(mode 1) or upper (mode 2) boundary of the convex hull of the anchors and the crossing points.
+On the graph of the surface points whose edges join two points when no surface point lies on
+the wrong side of the segment between them (weights: 3-D distances), the shortest path from b0
+to b1 is that boundary itself, as no other edges lead from anchor to anchor (``lower_chain``,
+gift wrapping from b0).
 The path's interior vertices are the contacts: the link they belong to, the point, the normal
 (force on the robot: the sum of the unit vectors to the two neighbours, pointing away from the
 robot) and ``dL/dq`` from the point Jacobians, ``dL/dq = sum_k u_k^T (J_{k+1} - J_k)``.
@@ -31,9 +32,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
-from scipy.spatial import ConvexHull, QhullError
 
 NO_CONTACT, ABOVE, BELOW = 0, 1, 2
 
@@ -78,10 +76,11 @@ class BandModel:
             h = np.array([1.0, 0.0, 0.0]) - self.e_s[0] * self.e_s
         self.e_h = h / np.linalg.norm(h)
         self.e_n = np.cross(self.e_s, self.e_h)  # normal of the rest plane
+        self._n0 = float(self.b0 @ self.e_n)
 
     def crossing_side(self, points) -> np.ndarray:
         """Signed distance of points from the rest plane (sign: side of e_n)."""
-        return (points - self.b0) @ self.e_n
+        return points @ self.e_n - self._n0
 
     def evaluate(self, points, point_link, link_names, mode, *, robot_side=-1.0) -> BandState:
         """``points``: robot surface (N x 3); ``robot_side``: sign of the robot base's side of
@@ -90,7 +89,7 @@ class BandModel:
                           tension=self.stiffness * max(0.0, self.L0 - self.free_length))
         if mode not in (ABOVE, BELOW):
             return state
-        cross = ((points - self.b0) @ self.e_n) * robot_side
+        cross = (points @ self.e_n - self._n0) * robot_side
         crossed = np.nonzero(cross < 0)[0]
         if crossed.size == 0:
             return state
@@ -104,53 +103,20 @@ class BandModel:
             return state
         cand = crossed[keep]
         s, hs = s[keep], hs[keep]
-        # 2-D hull of anchors + candidates (in the band plane, the "down" side is -sign*h)
-        P2 = np.column_stack([np.r_[0.0, self.L0, s], np.r_[0.0, 0.0, hs]])
-        try:
-            hull = ConvexHull(P2)
-            nodes = np.unique(hull.vertices)
-        except QhullError:
-            nodes = np.arange(len(P2))
-        nodes = nodes[(nodes < 2) | (P2[nodes, 1] < 0)]
-        nodes = np.r_[0, 1, nodes[nodes >= 2]] if 0 in nodes and 1 in nodes else np.unique(np.r_[0, 1, nodes])
-        pts2 = P2[nodes]
-        # 3-D positions of the nodes: anchors, and the surface points offset by the band radius
-        X = np.vstack([self.b0, self.b1,
-                       points[cand[nodes[2:] - 2]] - sign * self.radius * self.e_h])
-        # Edge i-j (left to right in s) is valid when no node lies below the segment: the band
-        # would cut the robot there. Checking the hull's nodes is exact (a point below a chord
-        # of the lower hull implies a hull vertex below it). Weights: 3-D distances.
-        si_, hi_ = pts2[:, 0], pts2[:, 1]
-        ds = si_[None, :] - si_[:, None]                                   # (i, j)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (si_[None, None, :] - si_[:, None, None]) / ds[:, :, None]  # (i, j, k)
-            line = hi_[:, None, None] + t * (hi_[None, :, None] - hi_[:, None, None])
-        between = (t > 1e-12) & (t < 1 - 1e-12)
-        blocked = np.any(between & (hi_[None, None, :] < line - 1e-9), axis=2)
-        ok = (ds > 0) & ~blocked
-        W = np.where(ok, np.linalg.norm(X[None, :, :] - X[:, None, :], axis=2) + 1e-12, 0.0)
-        dist, pred = dijkstra(csr_matrix(W), directed=True, indices=0, return_predecessors=True)
-        if not np.isfinite(dist[1]):
-            return state
-        chain = [1]
-        while chain[-1] != 0:
-            chain.append(pred[chain[-1]])
-        chain = chain[::-1]
-        path = X[chain]
+        # the taut band in the plane: the lower convex chain of the anchors and the candidates
+        chain = lower_chain(s, hs, self.L0)
+        # 3-D positions of its vertices: the anchors, and the surface points offset by the band radius
+        path = np.vstack([self.b0, points[cand[chain]] - sign * self.radius * self.e_h, self.b1])
         state.path = path
         state.length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
-        inner = chain[1:-1]
-        idx = cand[nodes[np.array(inner, int)] - 2] if inner else np.zeros(0, int)
+        idx = cand[chain]
         state.contact_index = idx
         state.contact_points = points[idx] if len(idx) else np.zeros((0, 3))
         state.contact_links = [link_names[point_link[i]] for i in idx]
-        normals = []
-        for k in range(1, len(path) - 1):
-            u = path[k - 1] - path[k]
-            v = path[k + 1] - path[k]
-            nrm = u / np.linalg.norm(u) + v / np.linalg.norm(v)  # band pulls the robot this way
-            normals.append(nrm / max(np.linalg.norm(nrm), 1e-12))
-        state.contact_normals = np.array(normals).reshape(-1, 3)
+        u = path[:-2] - path[1:-1]
+        v = path[2:] - path[1:-1]
+        nrm = _unit(u) + _unit(v)                       # the band pulls the robot this way
+        state.contact_normals = nrm / np.maximum(np.sqrt(np.einsum("ij,ij->i", nrm, nrm)), 1e-12)[:, None]
         d = -state.contact_normals.sum(axis=0)
         state.deformation = d / np.linalg.norm(d) if np.linalg.norm(d) > 0 else d
         if self.stiffness > 0:
@@ -158,6 +124,42 @@ class BandModel:
             state.load = state.tension * planar_turning(np.column_stack([(path - self.b0) @ self.e_s,
                                                                          (path - self.b0) @ self.e_h]))
         return state
+
+
+def _unit(x):
+    return x / np.sqrt(np.einsum("ij,ij->i", x, x))[:, None]
+
+
+def lower_chain(s, h, length, tol=1e-9) -> np.ndarray:
+    """The interior vertices of the lower convex chain from the anchor ``(0, 0)`` to the anchor
+    ``(length, 0)`` over the points ``(s_i, h_i)`` (``0 < s_i < length``, ``h_i < 0``), as indices
+    into them, left to right: the taut band in its plane, a string pulled straight under them.
+
+    Gift wrapping from the left anchor: the next vertex is the point of least slope seen from
+    the current one, the farthest of those within ``tol`` (m) of that line (points on a chord
+    are not vertices), until the right anchor is the next. Each step is one pass over the
+    points; a band has a few vertices.
+
+    Of the graph of the surface points (an edge where no point lies on the wrong side of the
+    segment, Li et al.'s shortest path over the surface on the mode's side), these are the
+    only edges from anchor to anchor: a point below a chord blocks it, so the shortest path is
+    this chain, whatever the edges' 3-D lengths. It replaces Qhull and Dijkstra on that graph,
+    which took 60 % of an evaluation (README, "Benchmarks") for the same path."""
+    S, H = np.append(s, length), np.append(h, 0.0)
+    anchor = len(S) - 1
+    chain = []
+    cs, ch = 0.0, 0.0
+    for _ in range(len(S)):
+        right = np.flatnonzero(S > cs)
+        ds, dh = S[right] - cs, H[right] - ch
+        m = np.min(dh / ds)
+        on_line = right[dh - m * ds <= tol]
+        k = on_line[np.argmax(S[on_line])]
+        if k == anchor:
+            break
+        chain.append(k)
+        cs, ch = S[k], H[k]
+    return np.array(chain, int)
 
 
 def planar_turning(path2) -> float:

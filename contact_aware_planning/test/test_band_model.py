@@ -179,3 +179,31 @@ def test_a_state_whose_band_would_press_above_the_force_limit_is_invalid():
     assert not strict.valid and "band force limit" in strict.reason
     with pytest.raises(ValueError):
         StateEvaluator(ROBOT, SCENE, band_force_limit=0.0)
+
+
+def test_the_band_is_the_lower_convex_chain_under_the_points():
+    """``lower_chain`` on random points: every point lies on or above each of the chain's
+    segments (the band cuts nothing), each vertex turns the band upwards (a convex chain, no
+    vertex on a chord), and its vertices are those of the points' convex hull below the anchor
+    line (scipy's Qhull, as an independent reference)."""
+    from scipy.spatial import ConvexHull
+    from contact_aware_common.band_model import lower_chain
+
+    rng = np.random.default_rng(3)
+    for trial in range(200):
+        n = int(rng.integers(1, 60))
+        s = rng.uniform(0.0, 0.6, n)
+        h = -rng.uniform(1e-4, 0.2, n) * (rng.uniform(size=n) < 0.7)  - 1e-5
+        chain = lower_chain(s, h, 0.6)
+        S = np.r_[0.0, s[chain], 0.6]
+        H = np.r_[0.0, h[chain], 0.0]
+        assert np.all(np.diff(S) > 0)
+        for a in range(len(S) - 1):
+            inside = (s > S[a]) & (s < S[a + 1])
+            line = H[a] + (s[inside] - S[a]) * (H[a + 1] - H[a]) / (S[a + 1] - S[a])
+            assert np.all(h[inside] >= line - 1e-9), trial
+        slopes = np.diff(H) / np.diff(S)
+        assert np.all(np.diff(slopes) > 0), trial
+        hull = ConvexHull(np.column_stack([np.r_[0.0, 0.6, s], np.r_[0.0, 0.0, h]]))
+        expected = sorted(int(v) - 2 for v in hull.vertices if v >= 2)
+        assert sorted(chain.tolist()) == expected, trial
