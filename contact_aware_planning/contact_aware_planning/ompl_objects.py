@@ -94,19 +94,26 @@ class BandAwareMotionValidator(ob.MotionValidator):
         between (a corner of the hand caught for a few mrad on the way from no contact to link
         6, a 3.5 cm jump of the length that the endpoints 0.02 rad apart do not show). Within
         that bisection (``onset``) a step of up to ``ONSET_JUMP`` beyond twice the surface's
-        displacement is a contact's onset, not a jump."""
+        displacement is a contact's onset, not a jump.
+
+        Where a link that may not touch a band (a finger) comes within twice the surface's
+        displacement (plus the evaluator's ``graze``) of a band at either end, the motion is
+        bisected down to 1 mrad as well, each state checked: between two valid states 0.02 rad
+        apart a finger pressed a band for a few mrad (an OMPL RRTConnect path in mode ABOVE,
+        one in 60 seeds, caught by the 0.01 rad check of the test, not by the validator)."""
         if not (ea.bands and eb.bands):
             return True
         step = float(np.linalg.norm(qb - qa))
         relink = any(set(sa.contact_links) != set(sb.contact_links) for sa, sb in zip(ea.bands, eb.bands))
         onset = onset or relink
         dl = float(np.max(np.abs(eb.lengths - ea.lengths)))
-        if dl <= 1e-4 and not relink:
-            return True
-        ps = self.checker.ev.ps
-        Pa, Pb = ps.surface_points(qa), ps.surface_points(qb)  # cached: just evaluated
+        ev = self.checker.ev
+        Pa, Pb = ev.ps.surface_points(qa), ev.ps.surface_points(qb)  # cached: just evaluated
         disp = float(np.max(np.linalg.norm(Pb - Pa, axis=1)))
-        if not relink and dl <= 2.0 * disp + 1e-4 and (dl <= 1e-2 or step <= 5e-3):
+        near = min(ea.restricted_clearance, eb.restricted_clearance) < 2.0 * disp + ev.graze
+        if dl <= 1e-4 and not relink and not near:
+            return True
+        if not relink and not near and dl <= 2.0 * disp + 1e-4 and (dl <= 1e-2 or step <= 5e-3):
             return True
         if step < 1e-3 or depth > 12:
             return dl <= 2.0 * disp + (ONSET_JUMP if onset else 1e-4)

@@ -30,6 +30,9 @@ class Evaluation:
     reason: str
     bands: list            # BandState per band
     cost: float            # total band deformation (m)
+    # m, how far the surface points of the links outside the allowed set are from touching a
+    # band (the motion validator bisects a motion where it is small; inf: not computed)
+    restricted_clearance: float = math.inf
 
     @property
     def lengths(self) -> np.ndarray:
@@ -75,6 +78,9 @@ class StateEvaluator:
         # a band deformed by less than this (m) is grazed, not pressed: the allowed-link rule
         # applies above it (the model's resolution is the band radius)
         self.graze = 1e-3
+        # the surface points of the links that may not touch a band (the fingers, the base)
+        self.restricted_points = np.flatnonzero(~np.isin(np.array(self.ps.link_names)[self.ps.point_link],
+                                                         list(self.allowed)))
         self.evaluations = 0
         self.collision_checks = 0
 
@@ -125,4 +131,14 @@ class StateEvaluator:
             if st.load > self.band_force_limit:
                 return Evaluation(False, f"{b.name} presses the robot with {st.load:.1f} N, above the "
                                   f"band force limit {self.band_force_limit:.1f} N", states, np.inf)
-        return Evaluation(True, "", states, float(sum(st.deformation_length for st in states)))
+        return Evaluation(True, "", states, float(sum(st.deformation_length for st in states)),
+                          self.restricted_clearance(q, states, sides))
+
+    def restricted_clearance(self, q, states, sides) -> float:
+        """m, how far the surface points of the links outside the allowed set are from touching a
+        band at q (``BandModel.clearance``)."""
+        if not self.restricted_points.size or not states:
+            return math.inf
+        P = self.ps.surface_points(q)[self.restricted_points]
+        return min(bm.clearance(P, st, side, robot_side=rs)
+                   for bm, st, side, rs in zip(self.bands, states, sides, self.robot_side))

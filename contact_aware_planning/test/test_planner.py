@@ -336,3 +336,54 @@ def test_the_collision_margin_counts_in_the_compiled_model():
             assert not ps.in_collision(q), (s, dist)
             beyond += 1
     assert within >= 2 and beyond >= 10
+
+
+def test_the_motion_validator_bisects_where_a_finger_nears_a_band(planner):
+    """A motion of an OMPL RRTConnect path (mode ABOVE, sides ABOVE and BELOW) whose states
+    0.02 rad apart are valid, the hand alone on the lower band, while for about 8 mrad in
+    between the left finger presses it (an invalid state). The validator bisects where a
+    finger's clearance to the band (``BandModel.clearance``) is within twice the surface's
+    displacement, and rejects the motion; without the clearance it passed (one RRTConnect path
+    in 60 then failed the 0.01 rad check of the test above)."""
+    from contact_aware_planning.ompl_objects import band_aware_space_information
+    from contact_aware_planning.postprocess import densify
+
+    a = np.array([0.7667880543799835, -0.6934212131711206, -0.6011332993962664, -2.1060651780443163,
+                  0.26447528669479153, 2.2890216208824485, 0.32025774226633014])
+    b = np.array([0.8558354995243964, -0.6830866328499835, -0.6633657742308793, -2.0776682881543582,
+                  0.29881558168230704, 2.3673504143055144, 0.27056036864927957])
+    sides = (ABOVE, BELOW)
+    ev = planner.ev
+    fine = [ev.evaluate(q, sides) for q in densify([a, b], 0.002)]
+    assert not all(e.valid for e in fine)
+    assert any("panda_leftfinger" in e.reason for e in fine if not e.valid)
+    coarse = [ev.evaluate(q, sides) for q in densify([a, b], planner.params.resolution)]
+    assert all(e.valid for e in coarse)                           # the checked states are valid
+    assert all(e.restricted_clearance < 0.02 for e in coarse)     # with the finger near the band
+    si, checker, motion = band_aware_space_information(planner.space, ev, sides, no_contact=False,
+                                                       resolution=planner.params.resolution)
+    assert not motion.check(a, b)[0]
+
+
+def test_the_clearance_is_the_motion_a_point_needs_to_touch_the_band():
+    """Mode ABOVE (the band under the robot), a band 0.6 m long at 0.6 m height: a point touches it
+    once it has crossed the rest plane and is below the band's path (less the band's radius), so
+    its clearance is the larger of its distance to the plane and its height above the path."""
+    from contact_aware_common.band_model import BandModel, ABOVE as UP
+
+    bm = BandModel([0.5, 0.3, 0.6], [0.5, -0.3, 0.6], max_length=0.9, radius=0.004)
+    side = float(np.sign(bm.crossing_side(np.zeros((1, 3)))[0]))       # the robot at the origin
+    st = bm.evaluate(np.zeros((0, 3)), np.zeros(0, int), [], UP, robot_side=side)
+    crossed_above = np.array([[0.52, 0.0, 0.63]])                          # 2 cm past the plane, 3 cm up
+    assert bm.clearance(crossed_above, st, UP, robot_side=side) == pytest.approx(0.03 - 0.004)
+    behind = np.array([[0.45, 0.1, 0.55]])                                 # 5 cm before the plane, below
+    assert bm.clearance(behind, st, UP, robot_side=side) == pytest.approx(0.05)
+    both = np.array([[0.47, 0.1, 0.66]])
+    assert bm.clearance(both, st, UP, robot_side=side) == pytest.approx(max(0.03, 0.06 - 0.004))
+    assert bm.clearance(np.array([[0.52, 0.4, 0.5]]), st, UP, robot_side=side) == np.inf  # outside the span
+    # a point on the path of a deformed band has no clearance
+    pts = np.array([[0.52, 0.0, 0.55]])
+    st = bm.evaluate(pts, np.zeros(1, int), ["panda_hand"], UP, robot_side=side)
+    assert st.contact_links == ["panda_hand"]
+    assert bm.clearance(pts, st, UP, robot_side=side) == pytest.approx(0.0, abs=1e-12)
+    assert bm.clearance(pts + [0.0, 0.0, 0.01], st, UP, robot_side=side) == pytest.approx(0.01)
