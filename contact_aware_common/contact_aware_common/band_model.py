@@ -125,27 +125,31 @@ class BandModel:
                                                                          (path - self.b0) @ self.e_h]))
         return state
 
-    def clearance(self, points, state: BandState, mode, *, robot_side=-1.0) -> float:
+    def clearance(self, points, state: BandState, mode, *, robot_side=-1.0, upto=np.inf) -> float:
         """m, how far the nearest of ``points`` (N x 3) is from touching the band of ``state``
-        in ``mode``: a point touches when it has crossed the rest plane and lies within the
-        span on the wrong side of the band's path in the band plane (``evaluate``'s rule), so
-        its clearance is the larger of its distance to the plane (0 once crossed) and its height
-        above the path at its ``s`` (0 once below it). inf outside the modes or the span."""
+        in ``mode``, or ``upto`` if that is less: a point touches when it has crossed the rest
+        plane and lies within the span on the wrong side of the band's path in the band plane
+        (``evaluate``'s rule), so its clearance is the larger of its distance to the plane (0
+        once crossed) and its height above the path at its ``s`` (0 once below it). Points
+        ``upto`` or more from the plane are not looked at further. inf outside the modes or the
+        span (and ``upto`` when it is finite)."""
         if mode not in (ABOVE, BELOW) or not len(points):
-            return float("inf")
-        sign = 1.0 if mode == ABOVE else -1.0
-        rel = points - self.b0
-        depth = np.maximum(0.0, (rel @ self.e_n) * robot_side)              # to the plane
+            return float(upto)
+        depth = np.maximum(0.0, (points @ self.e_n - self._n0) * robot_side)  # to the plane
+        close = np.flatnonzero(depth < upto)
+        if not close.size:
+            return float(upto)
+        rel = points[close] - self.b0
         s = rel @ self.e_s
-        hs = sign * (rel @ self.e_h) - self.radius
-        ps = (state.path - self.b0) @ self.e_s                              # the path, s increasing
-        ph = sign * ((state.path - self.b0) @ self.e_h)
-        above = np.maximum(0.0, hs - np.interp(s, ps, ph))
         within = (s > 0) & (s < self.L0)
         if not np.any(within):
-            return float("inf")
-        return float(np.min(np.maximum(depth, above)[within]))
-
+            return float(upto)
+        sign = 1.0 if mode == ABOVE else -1.0
+        hs = sign * (rel[within] @ self.e_h) - self.radius
+        ps = (state.path - self.b0) @ self.e_s                              # the path, s increasing
+        ph = sign * ((state.path - self.b0) @ self.e_h)
+        above = np.maximum(0.0, hs - np.interp(s[within], ps, ph))
+        return float(min(upto, np.min(np.maximum(depth[close][within], above))))
 
 def _unit(x):
     return x / np.sqrt(np.einsum("ij,ij->i", x, x))[:, None]

@@ -79,6 +79,9 @@ class StateEvaluator:
         # applies above it (the model's resolution is the band radius)
         self.graze = 1e-3
         # the surface points of the links that may not touch a band (the fingers, the base)
+        # (m) the motion validator compares it with twice a step's surface displacement, 2 cm and
+        # less for its 0.02 rad steps: clearances beyond the horizon are reported as the horizon
+        self.clearance_horizon = 0.05
         self.restricted_points = np.flatnonzero(~np.isin(np.array(self.ps.link_names)[self.ps.point_link],
                                                          list(self.allowed)))
         self.evaluations = 0
@@ -136,9 +139,9 @@ class StateEvaluator:
 
     def restricted_clearance(self, q, states, sides) -> float:
         """m, how far the surface points of the links outside the allowed set are from touching a
-        band at q (``BandModel.clearance``)."""
+        band at q (``BandModel.clearance``), at most ``clearance_horizon``."""
         if not self.restricted_points.size or not states:
             return math.inf
         P = self.ps.surface_points(q)[self.restricted_points]
-        return min(bm.clearance(P, st, side, robot_side=rs)
+        return min(bm.clearance(P, st, side, robot_side=rs, upto=self.clearance_horizon)
                    for bm, st, side, rs in zip(self.bands, states, sides, self.robot_side))

@@ -381,6 +381,8 @@ def test_the_clearance_is_the_motion_a_point_needs_to_touch_the_band():
     both = np.array([[0.47, 0.1, 0.66]])
     assert bm.clearance(both, st, UP, robot_side=side) == pytest.approx(max(0.03, 0.06 - 0.004))
     assert bm.clearance(np.array([[0.52, 0.4, 0.5]]), st, UP, robot_side=side) == np.inf  # outside the span
+    assert bm.clearance(behind, st, UP, robot_side=side, upto=0.02) == 0.02                # beyond the horizon
+    assert bm.clearance(crossed_above, st, UP, robot_side=side, upto=0.1) == pytest.approx(0.026)
     # a point on the path of a deformed band has no clearance
     pts = np.array([[0.52, 0.0, 0.55]])
     st = bm.evaluate(pts, np.zeros(1, int), ["panda_hand"], UP, robot_side=side)
