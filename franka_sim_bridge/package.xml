@@ -12,6 +12,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>action_msgs</exec_depend>
   <exec_depend>contact_aware_msgs</exec_depend>
   <exec_depend>contact_aware_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

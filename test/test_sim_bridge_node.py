@@ -198,3 +198,49 @@ def test_communication_reflex_stops_a_tracked_arm_whose_commands_stop(probe, lau
     sim.stop()
     assert len(faults) == 1
     assert "communication reflex stops 1" in sim.output, sim.output[-1500:]
+
+
+def test_lockstep_paces_its_steps_only_while_no_trajectory_goal_is_active(probe, launch):
+    """lockstep_idle_period: while the idle action has no accepted or executing goal, a step
+    takes at least the period of wall time; with one executing, the simulator steps as fast as
+    its commands come; when the goal ends, it paces again."""
+    from action_msgs.msg import GoalStatus, GoalStatusArray
+    from rclpy.qos import qos_profile_action_status_default
+
+    period, action = 0.02, "/pacing_test/execute"
+    status_pub = probe.node.create_publisher(GoalStatusArray, action + "/_action/status",
+                                             qos_profile_action_status_default)
+    pub = probe.node.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
+    stamps = []
+
+    def on_state(m):  # an echo controller: a command for every state
+        stamps.append((time.perf_counter(), stamp(m)))
+        pub.publish(Float64MultiArray(data=list(HOME)))
+
+    probe.node.create_subscription(JointState, ri.JOINT_STATES, on_state, RELIABLE)
+    sim = launch(SIM, {"mode": "lockstep", "scene": "stowing", "lockstep_idle_period": period,
+                       "idle_action": action, "lockstep_timeout": 1.0})
+
+    def steps_per_second(seconds):
+        n0, t0 = len(stamps), time.perf_counter()
+        time.sleep(seconds)
+        return (len(stamps) - n0) / (time.perf_counter() - t0)
+
+    def set_status(status):
+        s = GoalStatus(status=status)
+        status_pub.publish(GoalStatusArray(status_list=[s]))
+
+    assert probe.wait_for(lambda: len(stamps) > 10, 60), sim.output
+    idle = steps_per_second(2.0)
+    assert 0 < idle <= 1.1 / period, idle
+    set_status(GoalStatus.STATUS_EXECUTING)
+    assert probe.wait_for(lambda: steps_per_second(0.5) > 3 / period, 20), sim.output
+    set_status(GoalStatus.STATUS_SUCCEEDED)
+    time.sleep(0.2)
+    idle_again = steps_per_second(2.0)
+    assert idle_again <= 1.1 / period, idle_again
+    # the simulated time is continuous: one step of 1 ms per state, paced or not
+    sim_t = np.array([s for _, s in stamps])
+    np.testing.assert_allclose(np.diff(sim_t)[np.diff(sim_t) > 0], 1e-3, atol=1e-9)
+    sim.stop()
+    assert "steps paced while idle" in sim.output and "steps paced while idle 0" not in sim.output, sim.output[-1500:]

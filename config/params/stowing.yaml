@@ -8,6 +8,8 @@ franka_sim_bridge:
     scene: stowing
     mode: lockstep
     lockstep_timeout: 0.5        # s of wall time a state waits for its command
+    lockstep_idle_period: 0.02   # s of wall time a step takes while no trajectory executes: the
+                                 # holding loop leaves the cores to the planner
 stiffness_estimator:
   ros__parameters:
     force_source: measured       # sensing skin: /contacts/measured remapped to /sim/contacts;

@@ -17,7 +17,12 @@ Modes (parameter ``mode``):
   state of step k the simulator waits until a command arrives (or ``lockstep_timeout`` of wall
   time passed, counted) and then steps, so a closed loop is reproducible on any machine. With
   ``lockstep_wait_first_command`` it does not advance before the first command arrives
-  (republishing the initial state every ``lockstep_timeout``).
+  (republishing the initial state every ``lockstep_timeout``). With ``lockstep_idle_period``
+  > 0, a step takes at least that much wall time while no goal of ``idle_action`` (the
+  controller's ExecuteTrajectory) is accepted or executing, read from the action's
+  ``_action/status`` topic: the arm holds, and a lockstep run's simulated result does not
+  depend on wall time, so only the wall time changes; the loop's nodes then use a fraction of
+  the cores the planner needs (a robot's clock does not wait, so realtime mode never paces).
 
 Physics runs ``substeps`` steps per control period (0: enough for the stiffest band, see
 ``simulator.stable_substeps``); contact forces and external torques are the period's means. A
@@ -52,9 +57,11 @@ from contact_aware_common.ros_interface import ensure_local_discovery
 ensure_local_discovery()
 
 import rclpy  # noqa: E402
+from action_msgs.msg import GoalStatus, GoalStatusArray  # noqa: E402
 from geometry_msgs.msg import PoseStamped, WrenchStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from rclpy.qos import qos_profile_action_status_default  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -68,6 +75,7 @@ from .simulator import CommandError, FrankaSim  # noqa: E402
 
 SCHEMA = Path(__file__).resolve().parent / "params" / "sim_bridge.yaml"
 TRACKING_STEP = 1e-6  # rad: a command that moves the target by more is tracking (the reflex)
+BUSY_STATUSES = (GoalStatus.STATUS_ACCEPTED, GoalStatus.STATUS_EXECUTING, GoalStatus.STATUS_CANCELING)
 
 
 class SimBridgeNode(Node):
@@ -96,6 +104,9 @@ class SimBridgeNode(Node):
         self.robot = robot
         self.lockstep_timeout = float(gp("lockstep_timeout"))
         self.wait_first = bool(gp("lockstep_wait_first_command"))
+        self.idle_period = float(gp("lockstep_idle_period")) if self.mode == "lockstep" else 0.0
+        self._busy = False  # a goal of idle_action is accepted or executing
+        self.paced_steps = 0
         self.duration = float(gp("duration"))
         self.reflex_periods = int(gp("communication_reflex_periods")) if self.mode == "realtime" else 0
         self._missed = 0  # consecutive control periods without a new command
@@ -117,6 +128,9 @@ class SimBridgeNode(Node):
         self.pub_clock = (self.create_publisher(Clock, ri.CLOCK, ri.CLOCK_QOS)
                           if self.mode == "lockstep" else None)
         self.create_subscription(Float64MultiArray, ri.COMMANDS, self._on_command, ri.COMMAND_QOS)
+        if self.idle_period > 0:
+            self.create_subscription(GoalStatusArray, gp("idle_action").rstrip("/") + "/_action/status",
+                                     self._on_action_status, qos_profile_action_status_default)
 
         self._cmd_lock = threading.Lock()
         self._cmd_event = threading.Event()
@@ -168,6 +182,9 @@ class SimBridgeNode(Node):
                 self.cmd_latency.append(time.perf_counter() - self._last_pub)
                 self._last_pub = None  # one latency sample per published state
         self._cmd_event.set()
+
+    def _on_action_status(self, msg: GoalStatusArray):
+        self._busy = any(s.status in BUSY_STATUSES for s in msg.status_list)
 
     def _apply_pending(self, count_missed: bool = True):
         """Apply the command that arrived since the last step; a step without one counts as
@@ -299,8 +316,12 @@ class SimBridgeNode(Node):
                 if not self._cmd_event.wait(self.lockstep_timeout):
                     self._publish()  # republish the initial state for late subscribers
         while not self._done():
+            t_step = time.perf_counter()
             if not self._cmd_event.wait(self.lockstep_timeout):
                 self.lockstep_timeouts += 1
+            if self.idle_period > 0 and not self._busy:
+                self.paced_steps += 1
+                self._stop.wait(max(0.0, t_step + self.idle_period - time.perf_counter()))
             self._cmd_event.clear()
             self._apply_pending()
             self.sim.step()
@@ -360,6 +381,7 @@ class SimBridgeNode(Node):
             "real_time_factor": self.sim.time / wall if wall > 0 else float("nan"),
             "late_steps": self.late_steps,
             "lockstep_timeouts": self.lockstep_timeouts,
+            "paced_steps": self.paced_steps,
             "accepted_commands": self.sim.accepted_commands,
             "rejected_commands": self.sim.rejected_commands,
             "unstable_steps": self.sim.unstable_steps,
@@ -388,7 +410,7 @@ def format_summary(s: dict) -> str:
                      f"p50 {1e3 * s['period_p50']:.3f} ms p99 {1e3 * s['period_p99']:.3f} ms "
                      f"max {1e3 * s['period_max']:.3f} ms")
     else:
-        parts.append(f"lockstep timeouts {s['lockstep_timeouts']}")
+        parts.append(f"lockstep timeouts {s['lockstep_timeouts']}, steps paced while idle {s['paced_steps']}")
     if "command_latency_p50" in s:
         parts.append(f"state->command latency p50 {1e3 * s['command_latency_p50']:.3f} ms "
                      f"p99 {1e3 * s['command_latency_p99']:.3f} ms, answered within 1 ms "

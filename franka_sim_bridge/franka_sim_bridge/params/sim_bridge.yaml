@@ -43,6 +43,18 @@ franka_sim_bridge:
     default_value: true
     description: "lockstep: publish the first state again until a first command arrives"
     read_only: true
+  lockstep_idle_period:
+    type: double
+    default_value: 0.0
+    description: "lockstep: s of wall time a step takes at least while no goal of idle_action is accepted or executing (the arm holds; the simulated run is the same, only slower in wall time, and the cores are left to the planner); 0: off"
+    read_only: true
+    validation:
+      bounds<>: [0.0, 1.0]
+  idle_action:
+    type: string
+    default_value: /contact_aware_controller/execute_trajectory
+    description: "lockstep_idle_period: the action whose goals make the simulator busy (its _action/status topic)"
+    read_only: true
   communication_reflex_periods:
     type: int
     default_value: 20
