@@ -27,31 +27,28 @@ import numpy as np
 from contact_aware_common.config import load_params_file, load_robot, load_scene
 from contact_aware_common.parameters import effective
 
+from .demo import PLAN_MODES
+
 NODE, PKG, SCHEMA = "contact_aware_planner", "contact_aware_planning", "planner"
-MODES = {"below": 2, "above": 1, "any": 255, "no_contact": 0}
 
 
 def planner_for(scene_file: str, force_limit: float, params: dict):
-    """The ReachPlanner of the planner node for a scene and f_max (planner_node.PlannerNode)."""
+    """The planner node's ReachPlanner (``ReachPlanner.from_parameters``) for a scene and f_max,
+    with ``impact_force`` and ``band_force_limit`` set to f_max as the demo sets them."""
     from contact_aware_planning.planner import ReachPlanner
 
-    get = lambda n: effective(params, NODE, n, PKG, SCHEMA)  # noqa: E731
+    overrides = {"impact_force": float(force_limit), "band_force_limit": float(force_limit)}
+    get = lambda n: overrides[n] if n in overrides else effective(params, NODE, n, PKG, SCHEMA)  # noqa: E731
     scene = load_scene(scene_file)
     robot = load_robot(get("robot") or scene.robot)
-    planner = ReachPlanner(robot, scene, velocity_scale=float(get("velocity_scale")),
-                           collision_margin=float(get("collision_margin")),
-                           impact_distance=[float(v) for v in get("impact_distance")],
-                           impact_force=float(force_limit), impact_impedance=float(get("impact_impedance")),
-                           transition_reaction_time=float(get("transition_reaction_time")),
-                           band_force_limit=float(force_limit))
-    return planner, scene, robot
+    return ReachPlanner.from_parameters(robot, scene, get), scene, robot
 
 
 def replan(run_dir: Path, row: dict, params: dict, time_limit: float):
     from contact_aware_planning.planner import PlanRequest
 
     planner, scene, robot = planner_for(str(run_dir / "scene.yaml"), float(row["force_limit"]), params)
-    req = PlanRequest(scene.goal.position, scene.goal.orientation, mode=MODES[row["requested_mode"]],
+    req = PlanRequest(scene.goal.position, scene.goal.orientation, mode=PLAN_MODES[row["requested_mode"]],
                       time_limit=time_limit, optimize_goal=True, seed=int(row["planner_seed"]))
     return planner.plan(robot.home.copy(), req)
 

@@ -100,6 +100,19 @@ class ReachPlanner:
         space.setBounds(b)
         self.space = space
 
+    @classmethod
+    def from_parameters(cls, robot: RobotConfig, scene: SceneConfig, get) -> "ReachPlanner":
+        """The planner node's planner: ``get(name)`` is the value of a parameter of the planner's
+        schema (params/planner.yaml: ``velocity_scale``, ``collision_margin``,
+        ``impact_distance``, ``impact_force``, ``impact_impedance``,
+        ``transition_reaction_time``, ``band_force_limit``, 0 for none)."""
+        return cls(robot, scene, velocity_scale=float(get("velocity_scale")),
+                   collision_margin=float(get("collision_margin")),
+                   impact_distance=[float(v) for v in get("impact_distance")],
+                   impact_force=float(get("impact_force")), impact_impedance=float(get("impact_impedance")),
+                   transition_reaction_time=float(get("transition_reaction_time")),
+                   band_force_limit=float(get("band_force_limit")) or math.inf)
+
     def near_displacement(self, qa, qb) -> float:
         """Largest displacement from qa to qb of the surface points of the robot geoms that may
         touch the real cabinet (that touch the nominal boxes grown by ``impact_distance``) at

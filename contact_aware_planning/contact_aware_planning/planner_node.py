@@ -52,13 +52,7 @@ class PlannerNode(Node):
         gp = lambda n: getattr(v, n)  # noqa: E731
         self.scene = load_scene(gp("scene"))
         self.robot = load_robot(gp("robot") or self.scene.robot)
-        self.planner = ReachPlanner(self.robot, self.scene, velocity_scale=float(gp("velocity_scale")),
-                                    collision_margin=float(gp("collision_margin")),
-                                    impact_distance=[float(v) for v in gp("impact_distance")],
-                                    impact_force=float(gp("impact_force")),
-                                    impact_impedance=float(gp("impact_impedance")),
-                                    transition_reaction_time=float(gp("transition_reaction_time")),
-                                    band_force_limit=float(gp("band_force_limit")) or float("inf"))
+        self.planner = ReachPlanner.from_parameters(self.robot, self.scene, gp)
         self.default_time_limit = float(gp("default_time_limit"))
         self.state_wait = float(gp("state_wait"))
         self.lock = threading.Lock()
