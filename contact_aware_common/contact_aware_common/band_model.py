@@ -151,6 +151,46 @@ class BandModel:
         above = np.maximum(0.0, hs - np.interp(s[within], ps, ph))
         return float(min(upto, np.min(np.maximum(depth[close][within], above))))
 
+    def join_clearance(self, points, state: BandState, mode, *, robot_side=-1.0, detour=5e-3,
+                       upto=np.inf) -> float:
+        """m, how far the nearest of ``points`` (N x 3) whose joining the band's path would
+        lengthen it by more than ``detour`` (m) is from touching the band of ``state`` in
+        ``mode`` (``clearance``'s rule), or ``upto`` if that is less.
+
+        The taut band is found in its rest plane and its length is taken in 3-D (``evaluate``),
+        so a point far out of the plane that joins the path adds to the length at once: the
+        detour ``|a - p| + |p - b| - |a - b|`` over the path's segment ``a b`` under it. Such a
+        joining is a jump of the length, where a point near the plane adds about nothing. The
+        motion validator bisects where this clearance is within reach of a step's motion."""
+        if mode not in (ABOVE, BELOW) or not len(points) or len(state.path) < 2:
+            return float(upto)
+        depth = np.maximum(0.0, (points @ self.e_n - self._n0) * robot_side)
+        close = np.flatnonzero(depth < upto)
+        if not close.size:
+            return float(upto)
+        rel = points[close] - self.b0
+        s = rel @ self.e_s
+        within = (s > 0) & (s < self.L0)
+        if not np.any(within):
+            return float(upto)
+        close, s, rel = close[within], s[within], rel[within]
+        sign = 1.0 if mode == ABOVE else -1.0
+        hs = sign * (rel @ self.e_h) - self.radius
+        ps = (state.path - self.b0) @ self.e_s
+        ph = sign * ((state.path - self.b0) @ self.e_h)
+        gap = np.maximum(depth[close], np.maximum(0.0, hs - np.interp(s, ps, ph)))
+        near = gap < upto                                   # the detour only for these
+        if not np.any(near):
+            return float(upto)
+        close, s, gap = close[near], s[near], gap[near]
+        k = np.clip(np.searchsorted(ps, s) - 1, 0, len(ps) - 2)
+        a, b = state.path[k], state.path[k + 1]
+        p = points[close] - sign * self.radius * self.e_h   # where the path would meet it
+        det = np.linalg.norm(a - p, axis=1) + np.linalg.norm(b - p, axis=1) - np.linalg.norm(b - a, axis=1)
+        far = det > detour
+        return float(min(upto, np.min(gap[far]))) if np.any(far) else float(upto)
+
+
 def _unit(x):
     return x / np.sqrt(np.einsum("ij,ij->i", x, x))[:, None]
 

@@ -9,7 +9,9 @@ Contacts with Contact-aware Planning and Control"; docs/method.md, M6 and M8), R
 * :class:`BandAwareMotionValidator` (``ob.MotionValidator``): a motion is valid when its states
   at the checking resolution are, and the band deforms continuously between them (a jump of a
   band's length means a part of the robot crossed the band's plane on the wrong side, or the
-  band would slip off the robot and snap back).
+  band would slip off the robot and snap back). ``first_invalid_motion`` checks a whole path
+  more closely, where a point far out of a band's plane may join it between two checked states;
+  the planner runs it on the path it returns.
 * :class:`BandDeformationObjective` (``ob.OptimizationObjective``): the state cost is the band
   deformation ``sum_b (L_b - |b1 - b0|)`` (m), the cost the BiTRRT's transition test uses; the
   motion cost is its mean over the motion times the motion's length.
@@ -31,6 +33,12 @@ CACHE_SIZE = 200000  # evaluations kept per checker (one plan, one mode)
 # it within 1 mrad: the model samples the robot's surface, so a contact's onset is a step of up
 # to about 1 mm. A larger step is a jump (the band caught on a corner and let go).
 ONSET_JUMP = 5e-3
+# The final-path check's jump (m): a point whose joining a band's path would lengthen it by more
+# than this, and a step of the length beyond twice the surface's displacement plus this at
+# 1 mrad. It is the tests' and the benchmark's jump ("band passes through the robot": more than
+# 2 cm between states 0.01 rad apart); the contact-aware BiTRRT's paths in mode BELOW have steps
+# of 1.2 cm within 0.5 mrad on one link, which a 1 cm threshold refused.
+JOIN_JUMP = 2e-2
 
 
 def state_vector(state, n: int) -> np.ndarray:
@@ -67,9 +75,11 @@ class BandAwareMotionValidator(ob.MotionValidator):
         super().__init__(si)
         self.checker, self.resolution = checker, float(resolution)
         self.n = si.getStateDimension()
+        self._joins: dict[bytes, float] = {}  # BandModel.join_clearance per state (final-path check)
 
-    def check(self, q1, q2) -> tuple[bool, float]:
-        """(valid, the largest state cost along the motion from q1 to q2, rad)."""
+    def check(self, q1, q2, joins: bool = False) -> tuple[bool, float]:
+        """(valid, the largest state cost along the motion from q1 to q2, rad); ``joins``: also
+        bisect where a point far out of a band's plane may join its path (``_continuous``)."""
         q1, q2 = np.asarray(q1, float), np.asarray(q2, float)
         d = float(np.linalg.norm(q2 - q1))
         k = max(1, int(math.ceil(d / self.resolution)))
@@ -78,13 +88,13 @@ class BandAwareMotionValidator(ob.MotionValidator):
         for i in range(1, k + 1):
             q = q1 + (q2 - q1) * (i / k)
             e = self.checker.evaluation(q)
-            if not e.valid or not self._continuous(prev_q, prev_e, q, e, 0):
+            if not e.valid or not self._continuous(prev_q, prev_e, q, e, 0, joins=joins):
                 return False, math.inf
             worst = max(worst, e.cost)
             prev_q, prev_e = q, e
         return True, worst
 
-    def _continuous(self, qa, ea, qb, eb, depth, onset=False) -> bool:
+    def _continuous(self, qa, ea, qb, eb, depth, onset=False, joins=False) -> bool:
         """Between two checked states whose band length changes by more than 1 cm, the motion is
         bisected down to steps of 5 mrad, where a change larger than twice the largest
         displacement of the robot's surface is a jump.
@@ -100,7 +110,17 @@ class BandAwareMotionValidator(ob.MotionValidator):
         displacement (plus the evaluator's ``graze``) of a band at either end, the motion is
         bisected down to 1 mrad as well, each state checked: between two valid states 0.02 rad
         apart a finger pressed a band for a few mrad (an OMPL RRTConnect path in mode ABOVE,
-        one in 60 seeds, caught by the 0.01 rad check of the test, not by the validator)."""
+        one in 60 seeds, caught by the 0.01 rad check of the test, not by the validator).
+
+        With ``joins`` (the planner's check of its final path, ``first_invalid_motion``) the
+        same 1 mrad bisection runs where a surface point whose joining would lengthen a band by
+        more than ``JOIN_JUMP`` (2 cm) is within that reach of touching it at either end, and a
+        step there is a jump when it exceeds twice the displacement by more than ``JOIN_JUMP``
+        (``BandModel.join_clearance``): link 7 joined the band on link 6 for 3.5-12.5 mrad
+        between two checked states with the band on link 6 alone, its point 8 cm out of the
+        band's plane, a 2.2-3.2 cm jump of the length (OMPL RRTConnect paths in mode ABOVE, 3 of
+        400; README "Known weaknesses"). In the search it cost a third of the plans within 10 s,
+        so only the final path gets it."""
         if not (ea.bands and eb.bands):
             return True
         step = float(np.linalg.norm(qb - qa))
@@ -110,17 +130,41 @@ class BandAwareMotionValidator(ob.MotionValidator):
         ev = self.checker.ev
         Pa, Pb = ev.ps.surface_points(qa), ev.ps.surface_points(qb)  # cached: just evaluated
         disp = float(np.max(np.linalg.norm(Pb - Pa, axis=1)))
-        near = min(ea.restricted_clearance, eb.restricted_clearance) < 2.0 * disp + ev.graze
+        reach = 2.0 * disp + ev.graze
+        near = min(ea.restricted_clearance, eb.restricted_clearance) < reach or \
+            (joins and min(self._join_clearance(qa, ea), self._join_clearance(qb, eb)) < reach)
         if dl <= 1e-4 and not relink and not near:
             return True
         if not relink and not near and dl <= 2.0 * disp + 1e-4 and (dl <= 1e-2 or step <= 5e-3):
             return True
         if step < 1e-3 or depth > 12:
-            return dl <= 2.0 * disp + (ONSET_JUMP if onset else 1e-4)
+            return dl <= 2.0 * disp + (JOIN_JUMP if joins else ONSET_JUMP if onset else 1e-4)
         qm = 0.5 * (qa + qb)
         em = self.checker.evaluation(qm)
-        return em.valid and self._continuous(qa, ea, qm, em, depth + 1, onset) and \
-            self._continuous(qm, em, qb, eb, depth + 1, onset)
+        return em.valid and self._continuous(qa, ea, qm, em, depth + 1, onset, joins) and \
+            self._continuous(qm, em, qb, eb, depth + 1, onset, joins)
+
+    def _join_clearance(self, q, e) -> float:
+        key = q.tobytes()
+        c = self._joins.get(key)
+        if c is None:
+            ev = self.checker.ev
+            P = ev.ps.surface_points(q)
+            c = min(bm.join_clearance(P, st, side, robot_side=rs, detour=JOIN_JUMP, upto=ev.clearance_horizon)
+                    for bm, st, side, rs in zip(ev.bands, e.bands, self.checker.sides, ev.robot_side))
+            if len(self._joins) < CACHE_SIZE:
+                self._joins[key] = c
+        return c
+
+    def first_invalid_motion(self, path) -> int:
+        """Index ``i`` of the first motion ``path[i] -> path[i + 1]`` that is not valid when
+        checked with ``joins`` (``_continuous``), -1 if none is: the planner's check of its
+        final path. The search's motions are checked without it (its cost there, README "Known
+        weaknesses"); one path's motions cost little."""
+        for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
+            if not self.check(a, b, joins=True)[0]:
+                return i
+        return -1
 
     def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 - OMPL's name
         return self.check(state_vector(s1, self.n), state_vector(s2, self.n))[0]

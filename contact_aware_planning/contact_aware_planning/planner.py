@@ -281,7 +281,7 @@ class ReachPlanner:
                               planning_time=time.perf_counter() - t0)
         budget = req.time_limit if req.time_limit > 0 else 10.0
         deadline = t0 + budget
-        results = []
+        results, rejected = [], []
         timed_out = False
         for k, (mode, (q_goals, sides, raw, cost)) in enumerate(sorted(goals.items(), key=lambda kv: kv[1][3])):
             if cancelled():
@@ -300,12 +300,15 @@ class ReachPlanner:
                     return PlanResult(CANCELED, "canceled", planning_time=time.perf_counter() - t0)
                 timed_out = True
                 continue
+            if r.code != SUCCESS:
+                rejected.append(r.message)
+                continue
             r.goal_cost_raw, r.goal_cost = raw, cost
             results.append(r)
         if not results:
             code = TIMEOUT if timed_out else NO_PATH
-            return PlanResult(code, "no path found within the time limit" if timed_out else
-                              "the start state is not valid in any requested mode",
+            why = "; ".join(rejected + (["no path found within the time limit"] if timed_out else []))
+            return PlanResult(code, why or "the start state is not valid in any requested mode",
                               planning_time=time.perf_counter() - t0)
         best = min(results, key=lambda r: r.path_cost)
         best.planning_time = time.perf_counter() - t0
@@ -349,7 +352,17 @@ class ReachPlanner:
             feedback(f"post-processing mode {mode}", planner.iterations, sum(len(t) for t in planner.trees),
                      math.nan, time.perf_counter() - t0)
         rng = np.random.default_rng(seed + 1)
+        found = path
         path = shortcut(path, motion.check, lambda q: checker.evaluation(q).cost, rng, deadline=end)
+        # the final path, checked also where a point far out of a band's plane may join it (the
+        # search's gap, ``BandAwareMotionValidator.first_invalid_motion``); the search's own path
+        # if the shortcut one fails
+        bad = motion.first_invalid_motion(path)
+        if bad >= 0 and path is not found:
+            path, bad = found, motion.first_invalid_motion(found)
+        if bad >= 0:
+            return PlanResult(NO_PATH, f"mode {mode}: the path found fails the final check (motion {bad}: "
+                              "a band's length jumps between the search's checked states)")
         times, pos, vel = time_parameterize(path, self.robot.dq_max, self.velocity_scale)
         limits = []
         if np.any(self.impact_distance > 0):

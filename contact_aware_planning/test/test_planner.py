@@ -40,6 +40,11 @@ def check_path(planner, r):
         if prev is not None:  # the band state changes continuously: no switch of side (mode)
             assert np.all(np.abs(e.lengths - prev) < 0.05)
         prev = e.lengths
+    # the planner's final-path check holds on what it returns (a far link joining a band)
+    from contact_aware_planning.ompl_objects import band_aware_space_information
+    _, _, motion = band_aware_space_information(planner.space, ev, r.sides, no_contact=r.mode == NO_CONTACT,
+                                                resolution=planner.params.resolution)
+    assert motion.first_invalid_motion(r.path) == -1
     # end effector at the goal
     p = ev.ps.ee_position(r.positions[-1])
     assert np.linalg.norm(p - SCENE.goal.position) < 1e-3
@@ -204,23 +209,24 @@ def test_ompl_rrtconnect_on_the_band_aware_objects_gives_a_valid_band_path(plann
     cands, _ = planner.goal_candidates(ROBOT.home, request(mode, 0), np.random.default_rng(0))
     q_goal = cands[mode][0][0]
     sides = planner.ev.sides_for(q_goal, mode)
+    si, checker, motion = band_aware_space_information(planner.space, planner.ev, sides, no_contact=False,
+                                                       resolution=planner.params.resolution)
     verdicts = []
     for _ in range(3):
         path, _ = rrtconnect_band_aware(planner, ROBOT.home, q_goal, mode, 20.0)
         if path is None:
             continue
+        # the search's motions may hide a far link joining the band (about 1 path in 130 in mode
+        # ABOVE, README "Known weaknesses"); the planner's final-path check refuses those, and
+        # every path it accepts is a valid band path
+        if motion.first_invalid_motion(path) >= 0:
+            continue
         verdicts.append(band_check_of_path(planner.ev, path))
-        if verdicts[-1] == "ok":
-            for q in densify(path, 0.01):
-                assert planner.ev.evaluate(q, sides).valid
+        assert verdicts[-1] == "ok", verdicts
+        for q in densify(path, 0.01):
+            assert planner.ev.evaluate(q, sides).valid
     assert len(verdicts) >= 2
-    # at most one path with a jump of the band's length that the validator's checked states do
-    # not show: about 1 path in 130 in mode ABOVE, rarer in BELOW (README, "Known weaknesses": a link joining the
-    # band far out of its plane between two checked states with the same contacts)
-    assert verdicts.count("ok") >= len(verdicts) - 1, verdicts
     # the objects agree with the evaluator they wrap
-    si, checker, motion = band_aware_space_information(planner.space, planner.ev, sides, no_contact=False,
-                                                       resolution=planner.params.resolution)
     for q in (ROBOT.home, q_goal):
         s = _state(si, q)
         e = planner.ev.evaluate(q, sides)
@@ -256,6 +262,34 @@ def test_the_motion_validator_sees_a_band_caught_on_a_corner_between_its_checked
     assert motion.check(*onset)[0]
     assert not motion.check(*caught)[0]
     assert not motion.check(caught[1], caught[0])[0]
+
+def test_the_final_path_check_sees_a_far_link_join_the_band_between_checked_states(planner):
+    """A motion of an OMPL RRTConnect path on the band-aware objects (mode ABOVE, 1 of 400
+    unseeded runs): the band is on link 6 at the validator's checked states 0.02 rad apart, and
+    in between link 7 joins it for 7.5 mrad, its point 8 cm out of the band's plane, a 2.2 cm
+    jump of the length within 0.5 mrad. The search's check passes it (the gap of README "Known
+    weaknesses"); the final-path check (``first_invalid_motion``, used by the planner on every
+    path it returns) refuses it in both directions."""
+    from contact_aware_planning.ompl_objects import band_aware_space_information
+
+    sides = (ABOVE, BELOW)
+    _, _, motion = band_aware_space_information(planner.space, planner.ev, sides, no_contact=False,
+                                                resolution=planner.params.resolution)
+    a = np.array([2.006232, -0.565364, -1.316924, -1.696285, 0.866396, 3.616505, -0.485517])
+    b = np.array([2.03388, -0.566887, -1.449071, -1.715391, 0.821549, 3.652965, -0.46175])
+    evs = [planner.ev.evaluate(q, sides) for q in densify([a, b], 5e-4)]
+    assert all(e.valid for e in evs)
+    lengths = np.array([e.lengths[0] for e in evs])
+    assert np.max(np.abs(np.diff(lengths))) > 0.02                    # the jump, between fine states
+    assert any("panda_link7" in e.bands[0].contact_links for e in evs)
+    k = int(np.ceil(np.linalg.norm(b - a) / planner.params.resolution))
+    for i in range(k + 1):                                            # not at the checked states
+        assert "panda_link7" not in planner.ev.evaluate(a + (b - a) * i / k, sides).bands[0].contact_links
+    assert motion.check(a, b)[0]                                      # the search's check: the gap
+    assert motion.first_invalid_motion([a, b]) == 0
+    assert motion.first_invalid_motion([b, a]) == 0
+    assert motion.first_invalid_motion([a, a + 0.01 * (b - a)]) == -1  # before link 7 comes near
+
 
 def _state(si, q):
     s = si.allocState()
@@ -393,3 +427,24 @@ def test_the_clearance_is_the_motion_a_point_needs_to_touch_the_band():
     assert st.contact_links == ["panda_hand"]
     assert bm.clearance(pts, st, UP, robot_side=side) == pytest.approx(0.0, abs=1e-12)
     assert bm.clearance(pts + [0.0, 0.0, 0.01], st, UP, robot_side=side) == pytest.approx(0.01)
+
+
+def test_the_join_clearance_counts_only_points_whose_joining_would_jump_the_length():
+    """The band of the test above: a point 2 cm past the rest plane (3 cm up) would add 3.6 mm to
+    the length by joining, a contact's onset, and is not counted; the same point 6 cm past the
+    plane would add 14.1 mm, and its clearance is its height above the path."""
+    from contact_aware_common.band_model import BandModel, ABOVE as UP
+
+    bm = BandModel([0.5, 0.3, 0.6], [0.5, -0.3, 0.6], max_length=0.9, radius=0.004)
+    side = float(np.sign(bm.crossing_side(np.zeros((1, 3)))[0]))
+    st = bm.evaluate(np.zeros((0, 3)), np.zeros(0, int), [], UP, robot_side=side)
+    near_plane = np.array([[0.52, 0.0, 0.63]])
+    far_out = np.array([[0.56, 0.0, 0.63]])
+    assert bm.join_clearance(near_plane, st, UP, robot_side=side, detour=5e-3) == np.inf
+    assert bm.join_clearance(far_out, st, UP, robot_side=side, detour=5e-3) == pytest.approx(0.026)
+    assert bm.join_clearance(far_out, st, UP, robot_side=side, detour=0.02) == np.inf
+    assert bm.join_clearance(np.vstack([near_plane, far_out]), st, UP, robot_side=side, upto=0.01) == 0.01
+    # once joined it is on the path: no clearance, and the length has jumped by the detour
+    st2 = bm.evaluate(far_out - [0.0, 0.0, 0.03], np.zeros(1, int), ["panda_link7"], UP, robot_side=side)
+    assert st2.length - st.length > 0.01
+    assert bm.join_clearance(far_out - [0.0, 0.0, 0.03], st2, UP, robot_side=side) == np.inf  # on the path: no detour
