@@ -125,6 +125,27 @@ class BandModel:
                                                                          (path - self.b0) @ self.e_h]))
         return state
 
+    def _gaps(self, points, state: BandState, mode, robot_side, upto):
+        """(indices into ``points``, their ``s``, their gap to touching the band) of the points
+        within the span and less than ``upto`` from the rest plane, where the gap is the larger
+        of the distance to the plane (0 once crossed) and the height above the band's path in
+        the band plane (0 once below it): ``evaluate``'s rule for touching. None if no point."""
+        if mode not in (ABOVE, BELOW) or not len(points) or len(state.path) < 2:
+            return None
+        depth = np.maximum(0.0, (points @ self.e_n - self._n0) * robot_side)  # to the plane
+        close = np.flatnonzero(depth < upto)
+        rel = points[close] - self.b0
+        s = rel @ self.e_s
+        within = (s > 0) & (s < self.L0)
+        if not np.any(within):
+            return None
+        close, s = close[within], s[within]
+        sign = 1.0 if mode == ABOVE else -1.0
+        hs = sign * (rel[within] @ self.e_h) - self.radius
+        ps = (state.path - self.b0) @ self.e_s                              # the path, s increasing
+        ph = sign * ((state.path - self.b0) @ self.e_h)
+        return close, s, np.maximum(depth[close], np.maximum(0.0, hs - np.interp(s, ps, ph)))
+
     def clearance(self, points, state: BandState, mode, *, robot_side=-1.0, upto=np.inf) -> float:
         """m, how far the nearest of ``points`` (N x 3) is from touching the band of ``state``
         in ``mode``, or ``upto`` if that is less: a point touches when it has crossed the rest
@@ -133,23 +154,8 @@ class BandModel:
         once crossed) and its height above the path at its ``s`` (0 once below it). Points
         ``upto`` or more from the plane are not looked at further. inf outside the modes or the
         span (and ``upto`` when it is finite)."""
-        if mode not in (ABOVE, BELOW) or not len(points):
-            return float(upto)
-        depth = np.maximum(0.0, (points @ self.e_n - self._n0) * robot_side)  # to the plane
-        close = np.flatnonzero(depth < upto)
-        if not close.size:
-            return float(upto)
-        rel = points[close] - self.b0
-        s = rel @ self.e_s
-        within = (s > 0) & (s < self.L0)
-        if not np.any(within):
-            return float(upto)
-        sign = 1.0 if mode == ABOVE else -1.0
-        hs = sign * (rel[within] @ self.e_h) - self.radius
-        ps = (state.path - self.b0) @ self.e_s                              # the path, s increasing
-        ph = sign * ((state.path - self.b0) @ self.e_h)
-        above = np.maximum(0.0, hs - np.interp(s[within], ps, ph))
-        return float(min(upto, np.min(np.maximum(depth[close][within], above))))
+        g = self._gaps(points, state, mode, robot_side, upto)
+        return float(upto) if g is None else float(min(upto, np.min(g[2])))
 
     def join_clearance(self, points, state: BandState, mode, *, robot_side=-1.0, detour=5e-3,
                        upto=np.inf) -> float:
@@ -162,29 +168,17 @@ class BandModel:
         detour ``|a - p| + |p - b| - |a - b|`` over the path's segment ``a b`` under it. Such a
         joining is a jump of the length, where a point near the plane adds about nothing. The
         motion validator bisects where this clearance is within reach of a step's motion."""
-        if mode not in (ABOVE, BELOW) or not len(points) or len(state.path) < 2:
+        g = self._gaps(points, state, mode, robot_side, upto)
+        if g is None:
             return float(upto)
-        depth = np.maximum(0.0, (points @ self.e_n - self._n0) * robot_side)
-        close = np.flatnonzero(depth < upto)
+        near = g[2] < upto                                  # the detour only for these
+        close, s, gap = g[0][near], g[1][near], g[2][near]
         if not close.size:
             return float(upto)
-        rel = points[close] - self.b0
-        s = rel @ self.e_s
-        within = (s > 0) & (s < self.L0)
-        if not np.any(within):
-            return float(upto)
-        close, s, rel = close[within], s[within], rel[within]
-        sign = 1.0 if mode == ABOVE else -1.0
-        hs = sign * (rel @ self.e_h) - self.radius
         ps = (state.path - self.b0) @ self.e_s
-        ph = sign * ((state.path - self.b0) @ self.e_h)
-        gap = np.maximum(depth[close], np.maximum(0.0, hs - np.interp(s, ps, ph)))
-        near = gap < upto                                   # the detour only for these
-        if not np.any(near):
-            return float(upto)
-        close, s, gap = close[near], s[near], gap[near]
         k = np.clip(np.searchsorted(ps, s) - 1, 0, len(ps) - 2)
         a, b = state.path[k], state.path[k + 1]
+        sign = 1.0 if mode == ABOVE else -1.0
         p = points[close] - sign * self.radius * self.e_h   # where the path would meet it
         det = np.linalg.norm(a - p, axis=1) + np.linalg.norm(b - p, axis=1) - np.linalg.norm(b - a, axis=1)
         far = det > detour
