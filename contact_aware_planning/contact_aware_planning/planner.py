@@ -25,6 +25,8 @@ from contact_aware_common.band_model import NO_CONTACT
 from .validity import MODES, StateEvaluator
 
 ANY = 255
+# the seed step between a mode's searches after a refused path
+RETRY_SEED_STRIDE = 7919
 SUCCESS, INVALID_GOAL, NO_IK, NO_PATH, TIMEOUT, CANCELED = 0, 1, 2, 3, 4, 5
 
 
@@ -56,6 +58,7 @@ class PlanResult:
     goal_cost: float = math.nan            # after goal optimisation
     iterations: int = 0
     tree_size: int = 0
+    refused_paths: int = 0                 # paths of the mode the final check refused first
 
 
 class ReachPlanner:
@@ -314,9 +317,10 @@ class ReachPlanner:
         best.planning_time = time.perf_counter() - t0
         return best
 
-    def _plan_mode(self, q_start, q_goals, mode, sides, time_budget, seed, feedback, cancelled, t0):
-        si, checker, motion = band_aware_space_information(self.space, self.ev, sides, no_contact=mode == 0,
-                                                           resolution=self.params.resolution)
+    def _search(self, si, checker, motion, q_start, q_goals, mode, seed, end, feedback, cancelled, t0):
+        """The contact-aware BiTRRT (M8) from ``q_start`` to the goal configurations until
+        ``end`` (``time.perf_counter`` time). Returns the path (a list of arrays; None without
+        an exact solution) and the planner."""
         pdef = ob.ProblemDefinition(si)
         pdef.setOptimizationObjective(BandDeformationObjective(si, checker))
         s = si.allocState()
@@ -338,31 +342,56 @@ class ReachPlanner:
         planner = ContactAwareBiTRRT(si, checker, motion, mode, self.params, seed=seed, progress=progress)
         planner.setProblemDefinition(pdef)
         planner.setup()
-        # the search and the shortcutting stop at the end of the mode's budget; the timing and
-        # the stretch check (which must not be skipped) follow. Keeping a share of the budget
-        # for them cost more successes than the time it saved (README, "The planner node").
-        end = time.perf_counter() + time_budget
         ptc = ob.PlannerTerminationCondition(lambda: cancelled() or time.perf_counter() > end)
         status = planner.solve(ptc)
         if str(status) != "Exact solution":
-            return None
+            return None, planner
         sol = pdef.getSolutionPath()
         path = [np.array([sol.getState(i)[j] for j in range(self.robot.n)]) for i in range(sol.getStateCount())]
         if feedback:
             feedback(f"post-processing mode {mode}", planner.iterations, sum(len(t) for t in planner.trees),
                      math.nan, time.perf_counter() - t0)
-        rng = np.random.default_rng(seed + 1)
-        found = path
-        path = shortcut(path, motion.check, lambda q: checker.evaluation(q).cost, rng, deadline=end)
-        # the final path, checked also where a point far out of a band's plane may join it (the
-        # search's gap, ``BandAwareMotionValidator.first_invalid_motion``); the search's own path
-        # if the shortcut one fails
-        bad = motion.first_invalid_motion(path)
-        if bad >= 0 and path is not found:
-            path, bad = found, motion.first_invalid_motion(found)
-        if bad >= 0:
-            return PlanResult(NO_PATH, f"mode {mode}: the path found fails the final check (motion {bad}: "
-                              "a band's length jumps between the search's checked states)")
+        return path, planner
+
+    def _plan_mode(self, q_start, q_goals, mode, sides, time_budget, seed, feedback, cancelled, t0):
+        """One mode's search, shortcut and final check within ``time_budget`` (s), then the
+        timing. A path that fails the final check (``BandAwareMotionValidator.
+        first_invalid_motion``: a band's length jumps between the search's checked states) does
+        not end the mode: the search starts again, with the seed ``seed + RETRY_SEED_STRIDE * k``
+        after k refused paths, while the mode's budget lasts. Returns None if no search
+        found a path in time and none was refused, a NO_PATH PlanResult if every path found was
+        refused, else the SUCCESS PlanResult."""
+        si, checker, motion = band_aware_space_information(self.space, self.ev, sides, no_contact=mode == 0,
+                                                           resolution=self.params.resolution)
+        # the search and the shortcutting stop at the end of the mode's budget; the timing and
+        # the stretch check (which must not be skipped) follow. Keeping a share of the budget
+        # for them cost more successes than the time it saved (README, "The planner node").
+        end = time.perf_counter() + time_budget
+        refused = []
+        while True:
+            attempt_seed = seed + RETRY_SEED_STRIDE * len(refused)
+            found, planner = self._search(si, checker, motion, q_start, q_goals, mode, attempt_seed, end,
+                                          feedback, cancelled, t0)
+            if found is None:
+                break
+            rng = np.random.default_rng(attempt_seed + 1)
+            path = shortcut(found, motion.check, lambda q: checker.evaluation(q).cost, rng, deadline=end)
+            # the final path, checked also where a point far out of a band's plane may join it
+            # (the search's gap); the search's own path if the shortcut one fails
+            bad = motion.first_invalid_motion(path)
+            if bad >= 0 and path is not found:
+                path, bad = found, motion.first_invalid_motion(found)
+            if bad < 0:
+                break
+            refused.append(f"motion {bad} of search {len(refused) + 1}")
+            if cancelled() or time.perf_counter() >= end:
+                break
+        if found is None or bad >= 0:
+            if not refused:
+                return None
+            return PlanResult(NO_PATH, f"mode {mode}: every path found fails the final check ("
+                              + ", ".join(refused) + "; a band's length jumps between the search's "
+                              "checked states)")
         times, pos, vel = time_parameterize(path, self.robot.dq_max, self.velocity_scale)
         limits = []
         if np.any(self.impact_distance > 0):
@@ -379,4 +408,5 @@ class ReachPlanner:
             stretch = max(stretch, checker.evaluation(q).max_stretch)
         return PlanResult(SUCCESS, f"planned in mode {mode}", mode=mode, sides=sides, path=path, times=times,
                           positions=pos, velocities=vel, max_band_stretch=stretch, path_cost=cost,
-                          iterations=planner.iterations, tree_size=sum(len(t) for t in planner.trees))
+                          iterations=planner.iterations, tree_size=sum(len(t) for t in planner.trees),
+                          refused_paths=len(refused))

@@ -291,6 +291,40 @@ def test_the_final_path_check_sees_a_far_link_join_the_band_between_checked_stat
     assert motion.first_invalid_motion([a, a + 0.01 * (b - a)]) == -1  # before link 7 comes near
 
 
+
+def test_a_mode_searches_on_after_the_final_check_refuses_its_path(tmp_path):
+    """Variant 20 of the trials' seed 1 (bands 67 and 182 N/m, lower band at 0.642 m, the goal
+    2.3 cm nearer, 0.5 cm right and 3.4 cm lower, f_max 20 N, mode ABOVE, planner seed 5371).
+    The first search's path, and its shortcut, fail the final-path check: a band's length jumps
+    between the search's checked states. In the planner node of the trials this ended the mode
+    (NO_PATH, "the path found fails the final check"); the planner now searches again with the
+    next seed within the mode's budget and returns a path that passes the check."""
+    import yaml
+    from contact_aware_common.config import resolve_config_file
+    from contact_aware_planning.ompl_objects import band_aware_space_information
+
+    base = yaml.safe_load(open(resolve_config_file("stowing", "scenes")))
+    sc = base["scene"]
+    variant = {"band_low": (67.085, 0.91053, 0.641875), "band_high": (181.595, 0.95870, 0.785743)}
+    for b in sc["bands"]:
+        k, rest, height = variant[b["name"]]
+        b["start"][2] = b["end"][2] = height
+        b["stiffness"] = k
+        b["rest_length"] = rest * float(np.linalg.norm(np.subtract(b["end"], b["start"])))
+    sc["goal"]["position"] = [p + d for p, d in zip(sc["goal"]["position"], (-0.02321, -0.00545, -0.03355))]
+    (tmp_path / "variant.yaml").write_text(yaml.safe_dump(base))
+    scene = load_scene(str(tmp_path / "variant.yaml"))
+    planner = ReachPlanner(ROBOT, scene, velocity_scale=0.2, collision_margin=0.03, impact_force=20.0,
+                           band_force_limit=20.0)   # the demo's planner parameters at f_max 20 N
+    r = planner.plan(ROBOT.home, PlanRequest(scene.goal.position, scene.goal.orientation, mode=ABOVE,
+                                             seed=5371, time_limit=90.0))
+    assert r.code == SUCCESS, r.message
+    assert r.refused_paths >= 1          # the first search's path was refused, and the mode went on
+    _, _, motion = band_aware_space_information(planner.space, planner.ev, r.sides, no_contact=False,
+                                                resolution=planner.params.resolution)
+    assert motion.first_invalid_motion(r.path) == -1
+    assert np.linalg.norm(planner.ev.ps.ee_position(r.positions[-1]) - scene.goal.position) < 1e-3
+
 def _state(si, q):
     s = si.allocState()
     for i in range(len(q)):
