@@ -150,6 +150,46 @@ def test_stopping_the_demo_leaves_no_process_and_a_readable_bag(tmp_path, how):
     bag.summary(tmp_path / "run")  # readable (it may be empty: the stop can come before the first message)
 
 
+
+def test_a_node_that_exits_ends_the_run_at_once_and_is_named(tmp_path):
+    """The planner killed while it plans: the demo does not wait out the plan's timeout
+    (time limit + 120 s) but ends the run with the node's name, and leaves no process."""
+    tag = uuid.uuid4().hex
+    p = _demo(tmp_path / "run", "--no-report", "--frame-period", "0", tag=tag)
+    lines = []
+    try:
+        end = time.monotonic() + 300
+        for line in p.stdout:
+            lines.append(line)
+            if "planning to" in line or time.monotonic() > end:
+                break
+        assert any("planning to" in l for l in lines), "".join(lines)
+        planner = [pid for pid in _processes_with(tag)
+                   if b"contact_aware_planning.planner_node" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+        assert len(planner) == 1
+        os.kill(planner[0], signal.SIGKILL)
+        rest, _ = p.communicate(timeout=300)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert p.returncode == 1, rest[-2000:]
+    assert "failed: the planner exited by itself (status -9)" in rest, rest[-2000:]
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert not s["success"] and "the planner exited by itself" in s["error"] and "execution" not in s
+    time.sleep(0.5)
+    assert _processes_with(tag) == [], "processes left behind"
+
+
+def test_demo_refuses_a_run_directory_that_holds_a_bag(demo_run):
+    _, _, run_dir, summary = demo_run
+    tag = uuid.uuid4().hex
+    p = _demo(run_dir, tag=tag)
+    out, _ = p.communicate(timeout=60)
+    assert p.returncode == 2 and "already holds a bag" in out, out
+    assert json.loads((run_dir / "summary.json").read_text()) == summary   # nothing changed
+    assert _processes_with(tag) == []
+
 def test_report_of_a_file_that_is_no_bag_is_a_clear_error(tmp_path):
     bad = tmp_path / "notes.mcap"
     bad.write_text("this is not an MCAP file\n")

@@ -86,6 +86,30 @@ def test_ci_variants_are_safe_by_the_ground_truth_in_their_bags(trial_run):
     assert t["runs"] == 3 and t["safe"] == 3
 
 
+
+def test_the_tool_refuses_an_output_that_already_holds_its_runs(trial_run):
+    out, _, _ = trial_run
+    before = (out / "trials.csv").read_text()
+    p = subprocess.run([sys.executable, "-m", "contact_aware_bringup.trials", "--n", "50", "--seed", "1",
+                        "--only", CI_VARIANTS, "--out", str(out)], env=ros_env(), capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 2 and "already holds the runs qp_001, qp_002, qp_004" in p.stderr, p.stderr
+    assert (out / "trials.csv").read_text() == before
+
+
+def test_the_replan_tool_plans_a_trials_run_again_without_ros(trial_run):
+    """``python -m contact_aware_bringup.replan DIR``: the planner as the node builds it, asked the
+    run's request; variant 2 (mode below) plans in the node and ROS-free."""
+    out, report, _ = trial_run
+    row = next(r for r in report["runs"] if r["index"] == 2)
+    p = subprocess.run([sys.executable, "-m", "contact_aware_bringup.replan", str(out), "--only", "2"],
+                       env=ros_env(), capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    line = next(l for l in p.stdout.splitlines() if l.strip().startswith("qp_002"))
+    assert line.split()[2] == f"{float(row['planning_time']):.2f}"          # the node's time, from the table
+    assert "/ planned in mode 2" in line, p.stdout
+    assert ("planned by both" in p.stdout) == row["plan"].startswith("planned"), p.stdout
+
 def test_the_judge_fails_a_run_above_the_limit_or_away_from_the_goal(trial_run):
     _, doc, _ = trial_run
     r = max(doc["runs"], key=lambda r: r["verdict"]["peak_force"])

@@ -44,6 +44,7 @@ from contact_aware_common import ros_interface as ri  # noqa: E402
 from contact_aware_common.config import ConfigError, load_params_file, load_scene  # noqa: E402
 from contact_aware_common.parameters import effective  # noqa: E402
 
+from .bag import holds_bag  # noqa: E402
 from .control_stack import start_stack, stop_stack  # noqa: E402
 from .processes import NodeProcess  # noqa: E402
 from .spinner import ActionCaller, Spinner, poll  # noqa: E402
@@ -60,6 +61,10 @@ class Interrupted(Exception):
 
 class SimulatorFault(RuntimeError):
     """The simulator stopped the arm (physics fault): the run ends at once."""
+
+
+class NodeExited(RuntimeError):
+    """A node of the run exited by itself while the demo waited on it: the run ends at once."""
 
 
 class DemoClient:
@@ -83,6 +88,7 @@ class DemoClient:
         self.pose = None
         self.fault = ""
         self.actions = {}
+        self.procs = []   # the run's node processes (NodeProcess): one that exits ends a wait
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(ContactArray, ri.SIM_CONTACTS, self._on_contacts, reliable)
         self.node.create_subscription(PoseStamped, ri.CURRENT_POSE, self._on_pose, ri.STATE_SUB_QOS)
@@ -107,14 +113,23 @@ class DemoClient:
         every 0.2 s, so a topic that appeared just now may not be recorded yet."""
         return any(i.node_name == "mcap_recorder" for i in self.node.get_subscriptions_info_by_topic(topic))
 
+    def _exited(self):
+        return next((p for p in self.procs if not p.alive()), None)
+
     def wait(self, predicate, timeout) -> bool:
         """Waits until predicate() holds (True) or timeout (False); Interrupted on Ctrl-C,
-        SimulatorFault as soon as the simulator reports a fault."""
-        held = poll(lambda: self.stop.is_set() or bool(self.fault) or predicate(), timeout)
+        SimulatorFault as soon as the simulator reports a fault, NodeExited as soon as a node
+        of the run has exited (with its exit status and last line of output)."""
+        held = poll(lambda: self.stop.is_set() or bool(self.fault) or self._exited() is not None or predicate(),
+                    timeout)
         if self.stop.is_set():
             raise Interrupted("stopped")
         if self.fault:
             raise SimulatorFault(f"simulator fault: {self.fault}")
+        gone = self._exited()
+        if gone is not None:
+            last = next((l for l in reversed(gone.output.splitlines()) if l.strip()), "")
+            raise NodeExited(f"the {gone.name} exited by itself (status {gone.proc.returncode}): {last[-300:]}")
         return held
 
     def run_action(self, action_type, name, goal, timeout, show_feedback):
@@ -138,7 +153,7 @@ class DemoClient:
             raise RuntimeError(f"{name} rejected the goal")
         try:
             return action.result(handle, timeout).result
-        except (Interrupted, TimeoutError, SimulatorFault):
+        except (Interrupted, TimeoutError, SimulatorFault, NodeExited):
             action.cancel(handle)
             raise
 
@@ -230,6 +245,7 @@ def run(a, stop: threading.Event) -> int:
     try:
         client = DemoClient(stop)
         procs = start_processes(a, scene, run_dir)
+        client.procs = procs
         if not client.wait(lambda: client.pose is not None, 120):
             raise TimeoutError("timed out after 120 s waiting for the simulator's first state")
         say(f"simulator up after {time.monotonic() - t0:.1f} s; end-effector at {np.round(client.pose, 3).tolist()}")
@@ -372,6 +388,8 @@ def main(argv=None):
         ap.error(f"--collision-margin must be in [0, 0.2) m, got {a.collision_margin}")
     if a.velocity_scale is not None and a.velocity_scale > 1.0:
         ap.error(f"--velocity-scale must be at most 1 (the joint velocity limits), got {a.velocity_scale}")
+    if a.run_dir and holds_bag(a.run_dir):  # the recorder would refuse it after every node started
+        ap.error(f"--run-dir {a.run_dir} already holds a bag: choose another run directory")
     try:
         a.params_path, params = load_params_file(a.params_file)
         # what was given is passed on as an override; the demo itself needs the effective values

@@ -8,7 +8,9 @@ planner is built as the planner node builds it (the demo's parameters file, the 
 them) and asked the demo's request (the scene's goal, the run's mode and planner seed,
 ``optimize_goal``, the demo's time limit) from the robot's home posture, the state the arm holds
 before its plan. It prints, per run, the node's planning time (from the trials table), the
-ROS-free time and result, and then the median ratio; issue 13's target is a ratio of at most 1.5.
+ROS-free time, the paths the ROS-free plan's final check refused in its returned mode, and the
+result, then the median ratio (over all runs, the runs whose ROS-free plan searched paths, and
+the runs planned by both); issue 13's target is a ratio of at most 1.5.
 
 The start differs from the node's by the holding arm's sag (about 1e-4 rad), and a plan within
 a time limit depends on wall time, so single runs may differ in result; the ratio is the
@@ -66,7 +68,8 @@ def main(argv=None):
     only = {int(x) for x in a.only.split(",") if x.strip()}
     _, params = load_params_file(a.params_file)
     ratios = []
-    print(f"{'run':>8} {'mode':>6} {'node s':>8} {'ROS-free s':>10} {'ratio':>6}  node result / ROS-free result")
+    print(f"{'run':>8} {'mode':>6} {'node s':>8} {'ROS-free s':>10} {'ratio':>6} {'refused':>7}  "
+          "node result / ROS-free result")
     for row in rows:
         if only and int(row["index"]) not in only:
             continue
@@ -80,15 +83,18 @@ def main(argv=None):
         r = replan(run_dir, row, params, a.time_limit)
         ratio = t_node / r.planning_time if r.planning_time > 0 else math.nan
         # runs that both refuse at once (no valid goal) measure the goal search only
-        ratios.append((ratio, r.code == 0 or "time limit" in r.message))
+        both = r.code == 0 and row["plan"].startswith("planned")
+        ratios.append((ratio, r.code == 0 or "time limit" in r.message, both))
         print(f"{run_dir.name:>8} {row['requested_mode']:>6} {t_node:8.2f} {r.planning_time:10.2f} "
-              f"{ratio:6.2f}  {row['plan'][:40]} / {r.message[:40]}", flush=True)
+              f"{ratio:6.2f} {r.refused_paths:7d}  {row['plan'][:40]} / {r.message[:40]}", flush=True)
     if ratios:
-        all_r = np.array([x for x, _ in ratios])
-        searched = np.array([x for x, s in ratios if s])
+        all_r = np.array([x for x, _, _ in ratios])
+        searched = np.array([x for x, s, _ in ratios if s])
+        both = np.array([x for x, _, b in ratios if b])
         print(f"node / ROS-free planning time: median {np.median(all_r):.2f} over {len(all_r)} runs"
               + (f"; {np.median(searched):.2f} over the {len(searched)} whose ROS-free plan searched paths "
                  f"(planned or timed out)" if len(searched) else "")
+              + (f"; {np.median(both):.2f} over the {len(both)} planned by both" if len(both) else "")
               + " (target at most 1.5)")
     return 0
 

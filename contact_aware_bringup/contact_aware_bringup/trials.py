@@ -462,8 +462,12 @@ def main(argv=None):
             ap.error(f"--only indices {bad} are outside 0..{a.n - 1}")
         variants = [v for v in variants if v.index in only]
     out = Path(a.out) if a.out else Path("runs") / datetime.now().strftime("trials-%Y%m%d-%H%M%S")
-    out.mkdir(parents=True, exist_ok=True)
     laws = ["qp", "plain"] if a.law == "both" else [a.law]
+    taken = [f"{law}_{v.index:03d}" for v in variants for law in laws if holds_bag(out / f"{law}_{v.index:03d}")]
+    if taken:  # their recorder would refuse to write, after every node of the run started
+        ap.error(f"output {out} already holds the runs {', '.join(taken[:5])}"
+                 + (f" and {len(taken) - 5} more" if len(taken) > 5 else "") + ": choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
     print(f"[trials] {len(variants)} variants of scene {base_scene.name} (seed {a.seed}), law {', '.join(laws)}, "
           f"sensing {a.sensing}; "
           f"output {out}", flush=True)
