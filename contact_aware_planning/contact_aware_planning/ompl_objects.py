@@ -22,6 +22,7 @@ the band model: ``og.RRTConnect(si)`` sees the same validity as ``ContactAwareBi
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from ompl import base as ob
@@ -156,12 +157,17 @@ class BandAwareMotionValidator(ob.MotionValidator):
                 self._joins[key] = c
         return c
 
-    def first_invalid_motion(self, path) -> int:
+    def first_invalid_motion(self, path, deadline: float | None = None) -> int | None:
         """Index ``i`` of the first motion ``path[i] -> path[i + 1]`` that is not valid when
         checked with ``joins`` (``_continuous``), -1 if none is: the planner's check of its
         final path. The search's motions are checked without it (its cost there, README "Known
-        weaknesses"); one path's motions cost little."""
+        weaknesses"); one path's motions cost 0.5-2 s (ROS-free, trials variants), so the check
+        stops at ``deadline`` (``time.perf_counter`` time) and returns None if a motion is
+        left unchecked then: a path not checked within the planner's time limit is no plan
+        (mode ANY ran 3.5 s past its 30 s limit on this check in a trial)."""
         for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
+            if deadline is not None and time.perf_counter() > deadline:
+                return None
             if not self.check(a, b, joins=True)[0]:
                 return i
         return -1

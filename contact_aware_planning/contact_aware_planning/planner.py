@@ -359,13 +359,15 @@ class ReachPlanner:
         first_invalid_motion``: a band's length jumps between the search's checked states) does
         not end the mode: the search starts again, with the seed ``seed + RETRY_SEED_STRIDE * k``
         after k refused paths, while the mode's budget lasts. Returns None if no search
-        found a path in time and none was refused, a NO_PATH PlanResult if every path found was
-        refused, else the SUCCESS PlanResult."""
+        found a path in time and none was refused, or if the budget ended before a path found
+        was checked (the limit holds up to the timing of a checked path, 0.2-0.3 s ROS-free);
+        a NO_PATH PlanResult if every path found was refused, else the SUCCESS PlanResult."""
         si, checker, motion = band_aware_space_information(self.space, self.ev, sides, no_contact=mode == 0,
                                                            resolution=self.params.resolution)
-        # the search and the shortcutting stop at the end of the mode's budget; the timing and
-        # the stretch check (which must not be skipped) follow. Keeping a share of the budget
-        # for them cost more successes than the time it saved (README, "The planner node").
+        # the search, the shortcutting and the final check stop at the end of the mode's
+        # budget; the timing and the stretch of the checked path follow. Keeping a share of the
+        # budget for the check cost more successes than the time it saved (README, "The planner
+        # node"), so a path found near the end may go unchecked and the mode then times out.
         end = time.perf_counter() + time_budget
         refused = []
         while True:
@@ -377,10 +379,13 @@ class ReachPlanner:
             rng = np.random.default_rng(attempt_seed + 1)
             path = shortcut(found, motion.check, lambda q: checker.evaluation(q).cost, rng, deadline=end)
             # the final path, checked also where a point far out of a band's plane may join it
-            # (the search's gap); the search's own path if the shortcut one fails
-            bad = motion.first_invalid_motion(path)
-            if bad >= 0 and path is not found:
-                path, bad = found, motion.first_invalid_motion(found)
+            # (the search's gap); the search's own path if the shortcut one fails. The check
+            # ends with the budget: a path left unchecked then is not returned (None)
+            bad = motion.first_invalid_motion(path, deadline=end)
+            if bad is not None and bad >= 0 and path is not found:
+                path, bad = found, motion.first_invalid_motion(found, deadline=end)
+            if bad is None:
+                return None
             if bad < 0:
                 break
             refused.append(f"motion {bad} of search {len(refused) + 1}")

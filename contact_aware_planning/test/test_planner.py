@@ -289,6 +289,11 @@ def test_the_final_path_check_sees_a_far_link_join_the_band_between_checked_stat
     assert motion.first_invalid_motion([a, b]) == 0
     assert motion.first_invalid_motion([b, a]) == 0
     assert motion.first_invalid_motion([a, a + 0.01 * (b - a)]) == -1  # before link 7 comes near
+    # with the planner's time limit: a path not checked by its deadline is no verdict (None),
+    # neither valid nor refused; a deadline not yet reached changes nothing
+    import time
+    assert motion.first_invalid_motion([a, a + 0.01 * (b - a)], deadline=time.perf_counter() - 1.0) is None
+    assert motion.first_invalid_motion([a, b], deadline=time.perf_counter() + 60.0) == 0
 
 
 
