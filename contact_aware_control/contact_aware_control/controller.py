@@ -17,10 +17,13 @@ trajectory the reference is). The trajectory's clock runs at the rate of the goa
   arm (0.25 rad in a trial run), whose impedance then pushes through every error of the
   contact model (friction along a wall, a band sliding on the link) at several times f_max;
 * it runs backwards, at the trajectory's own speed, while a force is above its bound by more
-  than ``force_margin`` times its cap (above f_max for the links that may push; above
-  ``(1 + force_margin) restricted_link_force`` for a restricted link such as a finger on a
-  band): the reference retraces the path that led into the contact until the force is back at
-  its bound.
+  than ``force_margin`` times its cap (above f_max for the links that may push): the reference
+  retraces the path that led into the contact until the force is back at its bound;
+* a restricted link's contact (a finger on a band, bounded at ``restricted_link_force``)
+  scales the rate instead, ``clip((f_bound_i - f_i) / (RESTRICTED_SLOWDOWN cap_i), -1, 1)``:
+  the reference slows from half the bound on, stands at the bound and retraces above it as
+  fast as the force is over. Against the wrist's lag (``Dq / Kq``, 0.3 s) the stop-go rule
+  above overshot both ways and cycled a finger between 1.5 and 3.4 N on a 2 N bound.
 
 The goal monitor measures progress and settle time on the goal's clock. It also keeps the recent
 joint states by stamp, so that contacts measured at an earlier state (the transport delay of
@@ -63,6 +66,10 @@ def is_band(obj: str) -> bool:
     return bool(obj) and not obj.startswith(RIGID_OBJECT_PREFIX)
 MIN_COMPLIANCE = 1e-5  # m/N: "rigid" is 100 kN/m, which keeps several rigid contacts well posed
 STATE_HISTORY = 50  # joint states kept by stamp (ticks) for the contact delay
+# A restricted link's contact (a finger on a band) sets the trajectory clock's rate in
+# proportion to its distance from its bound: 1 up to this share of its cap under the bound, 0
+# at the bound, -1 this share above it (module docstring)
+RESTRICTED_SLOWDOWN = 0.5
 
 
 def _clip(x, lo, hi):
@@ -202,8 +209,16 @@ class ControllerCore:
         # cap): a finger's margin is 0.1 N over its 2 N bound, not 0.05 f_max (the first version
         # let a finger sit on a band at 2.8 N, 1.4 times its bound, without retreating)
         m = self.force_margin
-        items = [(c.force - self._bound_of(c.link, c.object, f_bound), m * self._cap_of(c.link, c.object))
-                 for c in contacts]
+        items, rate = [], 1.0
+        for c in contacts:
+            excess, cap = c.force - self._bound_of(c.link, c.object, f_bound), self._cap_of(c.link, c.object)
+            if self._restricted(c.link, c.object):
+                # a restricted link's clock is proportional (RESTRICTED_SLOWDOWN): the stop-go
+                # rule of the others, with the wrist's 0.3 s lag behind the command, cycled a
+                # finger on a band between 1.5 and 3.4 N (its bound 2 N) until STUCK (trial 33)
+                rate = min(rate, max(-1.0, min(1.0, -excess / (RESTRICTED_SLOWDOWN * cap))))
+            else:
+                items.append((excess, m * cap))
         if self.band_load_bound:
             loads: dict[str, float] = {}
             for c in contacts:
@@ -213,8 +228,8 @@ class ControllerCore:
         if any(e > margin for e, margin in items):  # over its cap: the reference retreats
             return -1.0
         if any(e >= 0.0 or (self.clock_rate <= 0.0 and e > -margin) for e, margin in items):
-            return 0.0
-        return 1.0
+            return min(0.0, rate)
+        return rate
 
     def _advance_clock(self, t: float, held_for_inputs: bool, rate: float):
         if self._t_clock is None:

@@ -48,20 +48,26 @@ def test_clock_runs_waits_at_the_bound_retreats_above_the_limit_and_resumes():
     np.testing.assert_allclose(c.reference(1.4), c.trajectory(s[-1]))
 
 
-def test_a_restricted_link_waits_at_its_own_bound_and_retreats_over_its_own_margin():
-    """A finger on a band (restricted, 2 N): the clock waits at 2.05 N and retraces the path at
-    2.5 N, over 2 N + force_margin x 2 N. With the margin of f_max (0.75 N here, 1 N at f_max
-    20 N) a finger sat on a trial's band at 2.8 N while the clock only waited."""
+def test_a_restricted_links_clock_is_proportional_to_its_distance_from_its_bound():
+    """A finger on a band (restricted, 2 N bound, RESTRICTED_SLOWDOWN 0.5 of it): the clock runs
+    at full rate up to 1 N, at half rate at 1.5 N, stands at 2 N, runs back at half rate at 2.5
+    N and at full rate from 3 N. The stop-go rule of the other links (wait at the bound, retrace
+    over its margin), against the wrist's lag, cycled a finger on a trial's band between 1.5 and
+    3.4 N until STUCK."""
     c, q0 = core()
     drive(c, q0, [None] * 200)
-    s = drive(c, q0, [2.05] * 100, t0=0.2, link="panda_leftfinger", obj="band_low")
-    assert np.ptp(s) == pytest.approx(0.0, abs=1e-9) and s[0] == pytest.approx(0.2, abs=1e-9)
-    s = drive(c, q0, [2.5] * 100, t0=0.3, link="panda_leftfinger", obj="band_low")
-    assert s[-1] == pytest.approx(0.1, abs=1e-6)
-    s = drive(c, q0, [1.95] * 100, t0=0.4, link="panda_leftfinger", obj="band_low")  # within the margin
-    assert np.ptp(s) == pytest.approx(0.0, abs=1e-9)
-    s = drive(c, q0, [1.85] * 100, t0=0.5, link="panda_leftfinger", obj="band_low")  # under it: runs
-    assert s[-1] - s[0] == pytest.approx(0.099, abs=1e-6)
+    finger = dict(link="panda_leftfinger", obj="band_low")
+    for t0, f, ds in [(0.2, 0.9, 0.1), (0.3, 1.5, 0.05), (0.4, 2.0, 0.0), (0.5, 2.5, -0.05),
+                      (0.6, 3.0, -0.1), (0.7, 6.0, -0.1), (0.8, 1.9, 0.01)]:
+        before = c.trajectory_time()
+        s = drive(c, q0, [f] * 100, t0=t0, **finger)
+        assert s[-1] - before == pytest.approx(ds, abs=1e-6), f
+    # a link that may push keeps the stop-go rule beside it: a wall at its bound stops the clock
+    # whatever the finger allows
+    out = c.tick(0.901, q0, wall(1.0, **finger) + wall(14.3))
+    assert out.clock_rate == 0.0
+    out = c.tick(0.902, q0, wall(2.5, **finger) + wall(14.3))
+    assert out.clock_rate == pytest.approx(-0.5)
 
 
 def test_the_prediction_bias_lowers_a_restricted_links_bound():
