@@ -70,6 +70,7 @@ STATE_HISTORY = 50  # joint states kept by stamp (ticks) for the contact delay
 # proportion to its distance from its bound: 1 up to this share of its cap under the bound, 0
 # at the bound, -1 this share above it (module docstring)
 RESTRICTED_SLOWDOWN = 0.5
+FORCE_RATE_FILTER = 0.05  # s, the time constant of a restricted contact's force-rate filter
 
 
 def _clip(x, lo, hi):
@@ -131,6 +132,8 @@ class ControllerCore:
         # and is back on the goal when the reference stops (a central or backward difference
         # would still aim past the goal after the end, and the arm would overshoot it).
         self.lag_time = robot.damping / robot.stiffness if velocity_feedforward else None
+        self.max_lag = float(np.max(robot.damping / robot.stiffness))
+        self._f_lp: dict[tuple[str, str], float] = {}   # a restricted contact's low-passed force
         self.model = model or RobotModel(robot)
         self.dq_max_tick = robot.dq_max * velocity_scale / rate
         if law not in LAWS:
@@ -199,26 +202,45 @@ class ControllerCore:
         before, then ended STUCK at 1.9 N)."""
         return self.band_load_bound and is_band(obj) and link in self.band_links
 
-    def _force_rate(self, contacts: list[ContactInput], f_bound: float) -> float:
+    def _force_lead(self, c: ContactInput, t: float, lp: dict) -> float:
+        """N, how far a rising contact force goes on while the arm catches up with its command:
+        ``max_j(Dq_j / Kq_j) * max(0, df/dt)``, the slowest joint's impedance lag (0.3 s on a
+        Panda's wrist) times the force's rate, a derivative filtered over FORCE_RATE_FILTER
+        (``(f - f_lp) / T`` of a first-order low-pass ``f_lp``, kept in ``lp`` for the next
+        tick). 0 for a new contact."""
+        key = (c.link, c.object)
+        prev = self._f_lp.get(key)
+        if prev is None or self._t_clock is None:
+            lp[key] = float(c.force)
+            return 0.0
+        dt = max(0.0, t - self._t_clock)
+        lp[key] = prev + min(1.0, dt / FORCE_RATE_FILTER) * (c.force - prev)
+        return self.max_lag * max(0.0, (c.force - lp[key]) / FORCE_RATE_FILTER)
+
+    def _force_rate(self, contacts: list[ContactInput], f_bound: float, t: float) -> float:
         """The trajectory clock's rate for these measured contacts (module docstring): a band's
         load over the band links it touches counts as one force against the bound
         (``control_qp.add_load_bound``)."""
         if not contacts or not self.force_clock:
+            self._f_lp = {}
             return 1.0
         # each force's excess over its bound, against its own margin (force_margin times its
         # cap): a finger's margin is 0.1 N over its 2 N bound, not 0.05 f_max (the first version
         # let a finger sit on a band at 2.8 N, 1.4 times its bound, without retreating)
         m = self.force_margin
-        items, rate = [], 1.0
+        items, rate, lp = [], 1.0, {}
         for c in contacts:
             excess, cap = c.force - self._bound_of(c.link, c.object, f_bound), self._cap_of(c.link, c.object)
             if self._restricted(c.link, c.object):
                 # a restricted link's clock is proportional (RESTRICTED_SLOWDOWN): the stop-go
                 # rule of the others, with the wrist's 0.3 s lag behind the command, cycled a
-                # finger on a band between 1.5 and 3.4 N (its bound 2 N) until STUCK (trial 33)
+                # finger on a band between 1.5 and 3.4 N (its bound 2 N) until STUCK (trial 33).
+                # It acts on the force the arm's lag leads to: f + lag df/dt (a rising force only)
+                excess += self._force_lead(c, t, lp)
                 rate = min(rate, max(-1.0, min(1.0, -excess / (RESTRICTED_SLOWDOWN * cap))))
             else:
                 items.append((excess, m * cap))
+        self._f_lp = lp  # contacts that ended are forgotten
         if self.band_load_bound:
             loads: dict[str, float] = {}
             for c in contacts:
@@ -352,7 +374,7 @@ class ControllerCore:
         if self.impact_bound is not None and not held:
             G, h = self.impact_bound.rows(f_bound)
             impact = (G, h, self.impact_bound.Z)
-        rate = 1.0 if held else self._force_rate(contacts, f_bound)
+        rate = 1.0 if held else self._force_rate(contacts, f_bound, t)
         if impact is not None and rate > 0.0:
             rate = min(rate, self._impact_rate(impact[0], impact[1]))
         self._advance_clock(t, held, rate)
