@@ -16,11 +16,16 @@ outcomes, checked in this order every tick:
 * ``SUCCESS``: the trajectory's time is over and every joint is within ``goal_tolerance`` (rad)
   of the goal, with no measured contact force above ``force_tolerance`` x f_max during the goal;
   ``FORCE_LIMIT_EXCEEDED`` instead when one was above (the run was not safe);
-* ``STUCK``: no progress (the largest joint error did not fall by 1e-4 rad) for ``stuck_time``
-  s of goal time while a contact force is at 0.9 f_max or more, or while the core's trajectory
-  clock waits at a contact's bound or runs back (``TickOutput.clock_rate <= 0``: a finger at
-  its 2 N bound would otherwise hold the trajectory for ever); or the goal not reached
-  ``settle_timeout`` s of goal time after the trajectory's end.
+* ``STUCK``: no progress (neither did the largest joint error fall by 1e-4 rad nor did the
+  trajectory's time pass its furthest point by 1e-4 s) for ``stuck_time`` s of goal time while
+  a contact force is at 0.9 f_max or more, or while the core's trajectory clock waits at a
+  contact's bound or runs back (``TickOutput.clock_rate <= 0``: a finger at its 2 N bound
+  would otherwise hold the trajectory for ever); or the goal not reached ``settle_timeout`` s of
+  goal time after the trajectory's end. The trajectory's time counts as progress (on ticks
+  that are not at a bound themselves, so a reference that runs on into a blocked arm, as the
+  baselines' does, earns none) because a path may lead around a band with no joint nearer its
+  goal for more than ``stuck_time``: one tick of a clock standing at a finger's first touch
+  then ended a trial's goal STUCK.
 """
 from __future__ import annotations
 
@@ -78,6 +83,7 @@ class GoalMonitor:
         self.qp_fail_run = 0      # of them in a row now
         self.best_err = math.inf
         self.best_s = 0.0         # goal time of the last progress
+        self.furthest_s = 0.0     # the furthest trajectory time reached
         self.end_s: float | None = None  # goal time at which the trajectory's time was over
         self.held_since: float | None = None  # tick time the current input hold began
         self.progress = 0.0
@@ -118,6 +124,11 @@ class GoalMonitor:
             self.held_since = None
         if err < self.best_err - 1e-4:
             self.best_err, self.best_s = err, e
+        at_bound = force >= 0.9 * self.f_max or out.clock_rate <= 0.0
+        if s > self.furthest_s + 1e-4:
+            self.furthest_s = s
+            if not at_bound:  # the reference passed its furthest point, free: progress too
+                self.best_s = max(self.best_s, e)
         if s >= self.duration and self.end_s is None:
             self.end_s = e
         if s >= self.duration and err <= self.tol:
@@ -127,7 +138,6 @@ class GoalMonitor:
                                 f"above {self.cfg.force_tolerance:g} x f_max = "
                                 f"{self.cfg.force_tolerance * self.f_max:.1f} N", err, t)
             return self.end("SUCCESS", "reached the goal", err, t)
-        at_bound = force >= 0.9 * self.f_max or out.clock_rate <= 0.0
         if at_bound and e - self.best_s > self.cfg.stuck_time:
             return self.end("STUCK", f"no progress for {self.cfg.stuck_time:.1f} s with a contact force at "
                                      "the limit", err, t)

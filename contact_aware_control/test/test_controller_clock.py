@@ -48,26 +48,47 @@ def test_clock_runs_waits_at_the_bound_retreats_above_the_limit_and_resumes():
     np.testing.assert_allclose(c.reference(1.4), c.trajectory(s[-1]))
 
 
-def test_a_restricted_links_clock_is_proportional_to_its_distance_from_its_bound():
-    """A finger on a band (restricted, 2 N bound, RESTRICTED_SLOWDOWN 0.5 of it): the clock runs
-    at full rate up to 1 N, at half rate at 1.5 N, stands at 2 N, runs back at half rate at 2.5
-    N and at full rate from 3 N. The stop-go rule of the other links (wait at the bound, retrace
-    over its margin), against the wrist's lag, cycled a finger on a trial's band between 1.5 and
-    3.4 N until STUCK."""
+FINGER = dict(link="panda_leftfinger", obj="band_low")
+
+
+@pytest.mark.parametrize("force, ds", [(0.9, 0.1), (1.5, 0.05), (2.0, 0.0), (2.5, -0.05), (3.0, -0.1), (6.0, -0.1),
+                                       (1.9, 0.01)])
+def test_a_restricted_links_clock_is_proportional_to_its_distance_from_its_bound(force, ds):
+    """A finger on a band (restricted, 2 N bound, RESTRICTED_SLOWDOWN 0.5 of it), its force
+    steady: the clock runs at full rate up to 1 N, at half rate at 1.5 N, stands at 2 N, runs
+    back at half rate at 2.5 N and at full rate from 3 N. The stop-go rule of the other links
+    (wait at the bound, retrace over its margin), against the wrist's lag, cycled a finger on a
+    trial's band between 1.5 and 3.4 N until STUCK."""
     c, q0 = core()
     drive(c, q0, [None] * 200)
-    finger = dict(link="panda_leftfinger", obj="band_low")
-    for t0, f, ds in [(0.2, 0.9, 0.1), (0.3, 1.5, 0.05), (0.4, 2.0, 0.0), (0.5, 2.5, -0.05),
-                      (0.6, 3.0, -0.1), (0.7, 6.0, -0.1), (0.8, 1.9, 0.01)]:
-        before = c.trajectory_time()
-        s = drive(c, q0, [f] * 100, t0=t0, **finger)
-        assert s[-1] - before == pytest.approx(ds, abs=1e-6), f
-    # a link that may push keeps the stop-go rule beside it: a wall at its bound stops the clock
-    # whatever the finger allows
-    out = c.tick(0.901, q0, wall(1.0, **finger) + wall(14.3))
-    assert out.clock_rate == 0.0
-    out = c.tick(0.902, q0, wall(2.5, **finger) + wall(14.3))
-    assert out.clock_rate == pytest.approx(-0.5)
+    s = drive(c, q0, [force] * 100, t0=0.2, **FINGER)
+    assert s[-1] - 0.2 == pytest.approx(ds, abs=1e-6)
+
+
+def test_a_restricted_links_clock_leads_a_rising_force_by_the_arms_lag():
+    """A finger's force rising at 4 N/s (a trial's, at 1-2 N): the clock acts on f + lag df/dt
+    (lag 0.3 s, the wrist's Dq/Kq), so it stands before the force reaches the 2 N bound and
+    retraces at 1.5 N; a force falling as fast gets no lead."""
+    c, q0 = core()
+    drive(c, q0, [None] * 200)
+    rates = [c.tick(0.2 + (i + 1) * 1e-3, q0, wall(0.5 + 4.0 * i * 1e-3, **FINGER)).clock_rate for i in range(251)]
+    f = 0.5 + 4.0 * np.arange(251) * 1e-3
+    assert rates[0] == 1.0                                   # a new contact: no lead yet
+    assert max(r for r, x in zip(rates, f) if 1.25 < x < 1.35) <= 0.05   # stands at ~1.3 N
+    assert max(r for r, x in zip(rates, f) if x > 1.45) < -0.3           # and runs back from 1.5 N
+    falling = [c.tick(0.5 + (i + 1) * 1e-3, q0, wall(1.5 - 4.0 * i * 1e-3, **FINGER)).clock_rate for i in range(100)]
+    assert falling[-1] == pytest.approx(2.0 - (1.5 - 0.396), abs=1e-6)  # the steady rule at 1.104 N
+
+
+def test_a_link_that_may_push_keeps_the_stop_go_rule_beside_a_finger():
+    """A wall at its bound stops the clock whatever the finger allows; a finger over its bound
+    makes it run back."""
+    c, q0 = core()
+    drive(c, q0, [None] * 200)
+    assert c.tick(0.201, q0, wall(1.0, **FINGER) + wall(14.3)).clock_rate == 0.0
+    c, q0 = core()
+    drive(c, q0, [None] * 200)
+    assert c.tick(0.201, q0, wall(2.5, **FINGER) + wall(14.3)).clock_rate == pytest.approx(-0.5)
 
 
 def test_the_prediction_bias_lowers_a_restricted_links_bound():

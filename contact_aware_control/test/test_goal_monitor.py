@@ -120,6 +120,29 @@ def test_a_clock_waiting_at_a_small_bound_ends_stuck():
     assert r is not None and r.code == "STUCK" and 1000 <= i <= 1002
 
 
+def test_a_reference_moving_freely_is_progress_so_a_moment_at_a_bound_is_not_stuck():
+    """A path that leads around a band: 1.5 s with the reference advancing and no joint nearer
+    its goal, then a finger's first touch stands the clock for 50 ms. That is not STUCK; a
+    clock that then stands for stuck_time is."""
+    m = monitor(stuck_time=1.0)
+    free, touch = tick(), tick(forces=[0.4])
+    touch.clock_rate = 0.0
+    r = None
+    for i in range(3000):
+        if i < 1500:
+            s, out = i * 0.001, free
+        elif i < 1550:                       # the first touch: the clock stands
+            s, out = 1.5, touch
+        elif i < 1600:                       # released: it runs on
+            s, out = 1.5 + (i - 1550) * 0.001, free
+        else:                                # it stands for good
+            s, out = 1.55, touch
+        r = m.step(100.0 + i * 0.001, s, START + 0.1, out, "", elapsed=i * 0.001)
+        if r is not None:
+            break
+    assert r is not None and r.code == "STUCK" and 2590 <= i <= 2602
+
+
 def test_config_is_validated():
     with pytest.raises(ValueError, match="force_tolerance"):
         MonitorConfig(force_tolerance=0.5)
