@@ -115,6 +115,9 @@ def main():
     ap.add_argument("--skip-bitrrt", action="store_true")
     ap.add_argument("--any-seeds", type=int, default=8, help="seeds of mode ANY (0: skip)")
     a = ap.parse_args()
+    for name in ("seeds", "rrt_runs", "any_seeds"):
+        if getattr(a, name) < 0:
+            ap.error(f"--{name.replace('_', '-')} must be >= 0")
     ou.setLogLevel(ou.LogLevel.LOG_NONE)  # RRTConnect's per-run chatter
     robot, scene = load_robot("panda"), load_scene("stowing")
     planner = ReachPlanner(robot, scene)
@@ -142,7 +145,7 @@ def main():
                                                           mode=mode), np.random.default_rng(0))
         if mode in cands:
             goals[mode] = cands[mode][0][0]
-        if a.skip_bitrrt:
+        if a.skip_bitrrt or a.seeds == 0:
             continue
         times, stretch, ok = [], [], 0
         for seed in range(a.seeds):
@@ -167,6 +170,8 @@ def main():
         print(f"contact-aware planner, mode ANY, time limit {a.time_limit:g} s: success {ok}/{a.any_seeds}, "
               f"planning time median {np.median(times):.2f} s max {max(times):.2f} s "
               f"({sum(t > a.time_limit for t in times)} over the limit)", flush=True)
+    if a.rrt_runs == 0:
+        return
     for label, obstacles in (("bands as obstacles", True), ("bands ignored", False)):
         for mode, q_goal in goals.items():
             found, verdicts, times = 0, {}, []
