@@ -20,7 +20,8 @@ trajectory the reference is). The trajectory's clock runs at the rate of the goa
   than ``force_margin`` times its cap (above f_max for the links that may push): the reference
   retraces the path that led into the contact until the force is back at its bound;
 * a restricted link's contact (a finger on a band, bounded at ``restricted_link_force``)
-  scales the rate instead, ``clip((f_bound_i - f_i) / (RESTRICTED_SLOWDOWN cap_i), -1, 1)``:
+  scales the rate instead, ``clip((f_bound_i - f_lead_i) / (RESTRICTED_SLOWDOWN cap_i), -1, 1)``
+  with ``f_lead = f + max_j(Dq_j / Kq_j) max(0, df/dt)`` (``_force_lead``):
   the reference slows from half the bound on, stands at the bound and retraces above it as
   fast as the force is over. Against the wrist's lag (``Dq / Kq``, 0.3 s) the stop-go rule
   above overshot both ways and cycled a finger between 1.5 and 3.4 N on a 2 N bound.
@@ -131,8 +132,9 @@ class ControllerCore:
         # difference over FEEDFORWARD_WINDOW: the aim changes over that time before a waypoint,
         # and is back on the goal when the reference stops (a central or backward difference
         # would still aim past the goal after the end, and the arm would overshoot it).
-        self.lag_time = robot.damping / robot.stiffness if velocity_feedforward else None
-        self.max_lag = float(np.max(robot.damping / robot.stiffness))
+        self.impedance_lag = robot.damping / robot.stiffness   # s per joint, Dq / Kq
+        self.lag_time = self.impedance_lag if velocity_feedforward else None
+        self.max_lag = float(self.impedance_lag.max())
         self._f_lp: dict[tuple[str, str], float] = {}   # a restricted contact's low-passed force
         self.model = model or RobotModel(robot)
         self.dq_max_tick = robot.dq_max * velocity_scale / rate
@@ -192,7 +194,7 @@ class ControllerCore:
 
     def _cap_of(self, link: str, obj: str) -> float:
         """The force a contact must not pass: f_max, or ``restricted_link_force`` for a restricted
-        link. The clock's margins are ``force_margin`` times it."""
+        link. A restricted contact's clock slows over RESTRICTED_SLOWDOWN times it."""
         return min(self.f_max, self.restricted_link_force) if self._restricted(link, obj) else self.f_max
 
     def _in_load(self, link: str, obj: str) -> bool:
@@ -224,32 +226,32 @@ class ControllerCore:
         if not contacts or not self.force_clock:
             self._f_lp = {}
             return 1.0
-        # each force's excess over its bound, against its own margin (force_margin times its
-        # cap): a finger's margin is 0.1 N over its 2 N bound, not 0.05 f_max (the first version
-        # let a finger sit on a band at 2.8 N, 1.4 times its bound, without retreating)
-        m = self.force_margin
-        items, rate, lp = [], 1.0, {}
+        # the links that may push: each force's excess over f_bound, stop-go against the margin
+        # force_margin f_max; a restricted link: its own proportional rate
+        margin = self.force_margin * self.f_max
+        excess_of, rate, lp = [], 1.0, {}
         for c in contacts:
-            excess, cap = c.force - self._bound_of(c.link, c.object, f_bound), self._cap_of(c.link, c.object)
+            excess = c.force - self._bound_of(c.link, c.object, f_bound)
             if self._restricted(c.link, c.object):
                 # a restricted link's clock is proportional (RESTRICTED_SLOWDOWN): the stop-go
                 # rule of the others, with the wrist's 0.3 s lag behind the command, cycled a
                 # finger on a band between 1.5 and 3.4 N (its bound 2 N) until STUCK (trial 33).
                 # It acts on the force the arm's lag leads to: f + lag df/dt (a rising force only)
                 excess += self._force_lead(c, t, lp)
+                cap = self._cap_of(c.link, c.object)
                 rate = min(rate, max(-1.0, min(1.0, -excess / (RESTRICTED_SLOWDOWN * cap))))
             else:
-                items.append((excess, m * cap))
+                excess_of.append(excess)
         self._f_lp = lp  # contacts that ended are forgotten
         if self.band_load_bound:
             loads: dict[str, float] = {}
             for c in contacts:
                 if self._in_load(c.link, c.object):
                     loads[c.object] = loads.get(c.object, 0.0) + c.force
-            items += [(total - f_bound, m * self.f_max) for total in loads.values()]
-        if any(e > margin for e, margin in items):  # over its cap: the reference retreats
+            excess_of += [total - f_bound for total in loads.values()]
+        if any(e > margin for e in excess_of):  # over f_max: the reference retreats
             return -1.0
-        if any(e >= 0.0 or (self.clock_rate <= 0.0 and e > -margin) for e, margin in items):
+        if any(e >= 0.0 or (self.clock_rate <= 0.0 and e > -margin) for e in excess_of):
             return min(0.0, rate)
         return rate
 
@@ -326,7 +328,7 @@ class ControllerCore:
         the arm into the contact it meets (18.6 N against f_max 15 N, test_impact)."""
         if self.trajectory is None:
             return 1.0
-        u = G @ (self.robot.damping / self.robot.stiffness * self._reference_velocity(self.trajectory(self._s)))
+        u = G @ (self.impedance_lag * self._reference_velocity(self.trajectory(self._s)))
         fast = u > h
         if not fast.any():
             return 1.0
