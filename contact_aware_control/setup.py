@@ -25,6 +25,7 @@ setup(
             "controller = contact_aware_control.controller_node:main",
             "stiffness_estimator = contact_aware_control.estimator_node:main",
             "contact_localizer = contact_aware_control.localizer_node:main",
+            "control_container = contact_aware_control.control_container:main",
         ],
     },
 )

@@ -76,7 +76,8 @@ def test_install_space_has_every_executable_the_index_the_config_and_the_schemas
             f = install / pkg / "lib" / pkg / exe
             assert f.exists() and os.access(f, os.X_OK), f
             assert f.read_text().startswith("#!/usr/bin/env python3"), f  # the sourced environment's python
-    assert _executables("contact_aware_control") == ["controller", "stiffness_estimator", "contact_localizer"]
+    assert _executables("contact_aware_control") == ["controller", "stiffness_estimator", "contact_localizer",
+                                                      "control_container"]
     share = install / "contact_aware_common" / "share" / "contact_aware_common" / "config"
     for f in ("robots/panda.yaml", "robots/fr3.yaml", "scenes/stowing.yaml", "params/stowing.yaml"):
         assert (share / f).is_file(), f

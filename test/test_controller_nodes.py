@@ -42,9 +42,15 @@ def sweep(q1):
     return b
 
 
-def test_soft_contact_bounded_over_dds(probe, stack):
+@pytest.mark.parametrize("container", [False, True], ids=["two_processes", "control_container"])
+def test_soft_contact_bounded_over_dds(probe, stack, container):
+    """With the estimator and the controller in two processes, and in one (control_container):
+    the band's force held at the limit, the estimator's stiffness on /contacts/estimated."""
     f_max = 8.0
-    procs = stack(str(SCENES / "band_push.yaml"), mode="lockstep", law="qp", force_limit=f_max)
+    procs = stack(str(SCENES / "band_push.yaml"), mode="lockstep", law="qp", force_limit=f_max,
+                  container=container)
+    if container:
+        assert [p.name for p in procs] == ["controller", "sim"]
     contacts, status = record_ground_truth(probe)
     estimated = probe.record(ContactArray, ri.CONTACTS_ESTIMATED, RELIABLE)
     wait_ready(probe, procs)

@@ -5,11 +5,13 @@
    (the stowing scene's cabinet, the hand just above the bay floor) with 0 and 4 contacts;
 2. realtime mode against the simulator with the estimator running: the simulator's
    state -> command latency and the share of 1 kHz states answered within 1 ms, late steps,
-   and the controller's own late ticks;
+   and the controller's own late ticks; with the estimator and the controller in two processes
+   and in one (``control_container``, one executor), each in turn (``--container``);
 3. the pause of a full garbage collection in a process holding the controller's imports and
    core, before and after ``gc.freeze()`` (what ``ros_interface.run_node`` does after start-up).
 
     python -m contact_aware_bringup.bench_controller [--ticks 5000] [--seconds 10]
+        [--container no|yes|both] [--realtime-only]
 """
 from __future__ import annotations
 
@@ -92,11 +94,11 @@ def gc_pauses(repeats=5):
     return before, after
 
 
-def realtime_run(seconds):
+def realtime_run(seconds, container=False):
     from contact_aware_bringup.control_stack import start_stack, stop_stack
 
     procs = start_stack("stowing", mode="realtime", law="qp", force_limit=10.0,
-                        sim_params={"duration": seconds})
+                        sim_params={"duration": seconds}, container=container)
     sim = procs[-1]
     sim.wait(60 + 3 * seconds)
     stop_stack(procs)
@@ -107,20 +109,26 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--ticks", type=int, default=5000)
     ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--container", choices=["no", "yes", "both"], default="both",
+                    help="realtime loop with the estimator and the controller in two processes (no), "
+                         "in one (yes: control_container), or each in turn (both)")
+    ap.add_argument("--realtime-only", action="store_true", help="skip the tick and gc figures")
     a = ap.parse_args()
-    print("controller core tick (state in -> command out), microseconds:")
-    for m, impact in ((0, False), (1, False), (2, False), (4, False), (0, True), (4, True)):
-        tot, qp = core_ticks(m, a.ticks, impact)
-        where = " in the bay, impact bound on" if impact else ""
-        print(f"  {m} contacts{where}: tick p50 {1e6 * np.median(tot):6.1f} p99 {1e6 * np.percentile(tot, 99):6.1f} "
-              f"max {1e6 * tot.max():7.1f} | QP p50 {1e6 * np.median(qp):6.1f} p99 {1e6 * np.percentile(qp, 99):6.1f}")
-    (b0, b1), (a0, a1) = gc_pauses()
-    print(f"full garbage collection: {b0:.1f}-{b1:.1f} ms; after gc.freeze(): {a0:.2f}-{a1:.2f} ms")
-    out = realtime_run(a.seconds)
-    for name in ("sim", "controller"):
-        m = re.findall(r"(summary: .*|\d+ ticks, .*late.*)", out.get(name, ""))
-        print(f"realtime, {name}: " + (m[-1][:600] if m else out.get(name, "")[-400:]))
-
+    if not a.realtime_only:
+        print("controller core tick (state in -> command out), microseconds:")
+        for m, impact in ((0, False), (1, False), (2, False), (4, False), (0, True), (4, True)):
+            tot, qp = core_ticks(m, a.ticks, impact)
+            where = " in the bay, impact bound on" if impact else ""
+            print(f"  {m} contacts{where}: tick p50 {1e6 * np.median(tot):6.1f} p99 {1e6 * np.percentile(tot, 99):6.1f} "
+                  f"max {1e6 * tot.max():7.1f} | QP p50 {1e6 * np.median(qp):6.1f} p99 {1e6 * np.percentile(qp, 99):6.1f}")
+        (b0, b1), (a0, a1) = gc_pauses()
+        print(f"full garbage collection: {b0:.1f}-{b1:.1f} ms; after gc.freeze(): {a0:.2f}-{a1:.2f} ms")
+    for container in {"no": (False,), "yes": (True,), "both": (False, True)}[a.container]:
+        out = realtime_run(a.seconds, container)
+        how = "estimator and controller in one process" if container else "estimator and controller in two processes"
+        for name in ("sim", "controller"):
+            m = re.findall(r"(summary: .*|\d+ ticks, .*late.*)", out.get(name, ""))
+            print(f"realtime ({how}), {name}: " + (m[-1][:600] if m else out.get(name, "")[-400:]))
 
 if __name__ == "__main__":
     main()

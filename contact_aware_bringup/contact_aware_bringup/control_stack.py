@@ -31,16 +31,21 @@ SENSING = ("skin", "torque")
 
 def start_stack(scene=None, *, mode="lockstep", law=None, force_limit=None, force_source=None,
                 log_dir=None, sim_params=None, controller_params=None, estimator_params=None,
-                estimator=True, params_file=None, sensing="skin"):
+                estimator=True, params_file=None, sensing="skin", container=False):
     """Starts the simulator, the estimator (unless ``estimator`` is False: the controller then
     reads the ground truth) and the controller. Each node gets ``params_file`` (a ROS 2
     parameters file) and, as overrides, only the arguments given here (None: the file's value,
     or the node's default). ``mode`` is the simulator's timing; in lockstep every node runs on
-    its /clock. ``sensing``: where /contacts/measured comes from (module docstring)."""
+    its /clock. ``sensing``: where /contacts/measured comes from (module docstring).
+    ``container``: the estimator and the controller in one process, one executor
+    (``contact_aware_control.control_container``) instead of one process each; the process is
+    named "controller"."""
     if sensing not in SENSING:
         raise ValueError(f"sensing must be one of {SENSING}, got {sensing!r}")
     if sensing == "torque" and not estimator:
         raise ValueError("sensing 'torque' needs the estimator (the controller would read the ground truth)")
+    if container and not estimator:
+        raise ValueError("container runs the estimator with the controller: it needs the estimator")
     log = Path(log_dir) if log_dir else None
     if log:
         log.mkdir(parents=True, exist_ok=True)
@@ -60,15 +65,25 @@ def start_stack(scene=None, *, mode="lockstep", law=None, force_limit=None, forc
     if estimator:
         ep = given(force_source=force_source, use_sim_time=sim_time)
         ep.update(estimator_params or {})
-        remap = ["--ros-args", "-r", "/contacts/measured:=/sim/contacts"] if sensing == "skin" else []
-        procs.append(NodeProcess("contact_aware_control.estimator_node", ep, name="estimator",
-                                 log_path=log / "estimator.log" if log else None, params_file=params_file,
-                                 args=remap))
-    else:  # the controller reads the simulator's ground truth directly
-        args_contacts = ["--ros-args", "-r", "/contacts/estimated:=/sim/contacts"]
-    procs.append(NodeProcess("contact_aware_control.controller_node", cp, name="controller",
-                             log_path=log / "controller.log" if log else None, args=args_contacts,
-                             params_file=params_file))
+    skin_remap = "/contacts/measured:=/sim/contacts"  # the estimator's, with sensing skin
+    if container:
+        clash = {k for k in set(cp) & set(ep) if cp[k] != ep[k]}
+        if clash:  # a -p override reaches both nodes of the process
+            raise ValueError(f"container: controller and estimator parameters differ for {sorted(clash)}")
+        args = ["--ros-args", "-r", "stiffness_estimator:" + skin_remap] if sensing == "skin" else []
+        procs.append(NodeProcess("contact_aware_control.control_container", {**ep, **cp}, name="controller",
+                                 log_path=log / "controller.log" if log else None, args=args,
+                                 params_file=params_file))
+    else:
+        if estimator:
+            procs.append(NodeProcess("contact_aware_control.estimator_node", ep, name="estimator",
+                                     log_path=log / "estimator.log" if log else None, params_file=params_file,
+                                     args=["--ros-args", "-r", skin_remap] if sensing == "skin" else []))
+        else:  # the controller reads the simulator's ground truth directly
+            args_contacts = ["--ros-args", "-r", "/contacts/estimated:=/sim/contacts"]
+        procs.append(NodeProcess("contact_aware_control.controller_node", cp, name="controller",
+                                 log_path=log / "controller.log" if log else None, args=args_contacts,
+                                 params_file=params_file))
     procs.append(NodeProcess("franka_sim_bridge.sim_bridge_node", sp, name="sim",
                              log_path=log / "sim.log" if log else None, params_file=params_file))
     return procs
@@ -89,6 +104,8 @@ def main(argv=None):
     ap.add_argument("--force-source", default=None, choices=["measured", "joint_torque"])
     ap.add_argument("--sensing", default="skin", choices=SENSING,
                     help="skin: the simulator's contacts as a perfect skin; torque: the contact localiser")
+    ap.add_argument("--container", action="store_true",
+                    help="the estimator and the controller in one process (control_container)")
     ap.add_argument("--log-dir", default=None)
     a = ap.parse_args(argv)
     from contact_aware_common.config import ConfigError, load_params_file
@@ -99,7 +116,7 @@ def main(argv=None):
         ap.error(str(e))
     procs = start_stack(a.scene, mode=a.mode, law=a.law, force_limit=a.force_limit,
                         force_source=a.force_source, log_dir=a.log_dir, params_file=params_file,
-                        sensing=a.sensing)
+                        sensing=a.sensing, container=a.container)
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -215,6 +215,7 @@ def start_processes(a, scene, run_dir):
               if a.frame_period > 0 else {})
     procs += start_stack(a.scene_option, mode=a.mode, law=a.law_option, force_limit=a.force_limit_option,
                          log_dir=run_dir, sim_params=frames, params_file=a.params_path, sensing=a.sensing,
+                         container=a.container,
                          controller_params=None if impact_distance is None else {"impact_distance": impact_distance})
     return procs
 
@@ -363,6 +364,8 @@ def main(argv=None):
     ap.add_argument("--sensing", default="skin", choices=["skin", "torque"],
                     help="skin: the simulator's contacts as a perfect tactile skin; torque: contacts localised "
                          "from the joint torques (contact_localizer), no ground truth in the loop")
+    ap.add_argument("--container", action="store_true",
+                    help="the estimator and the controller in one process, one executor (control_container)")
     ap.add_argument("--time-limit", type=float, default=30.0, help="planning time limit, s")
     ap.add_argument("--collision-margin", type=float, default=None,
                     help="planner clearance to the nominal cabinet, m (covers its pose error)")

@@ -84,19 +84,32 @@ def run_node(make_node, name, *, spin=None, on_exit=None, args=None) -> int:
     After the node is built, ``gc.freeze()`` moves every object of the start-up (modules, robot
     and scene models, solvers) into the collector's permanent generation, so that the
     collections the 1 kHz callbacks trigger do not traverse them."""
+    return run_nodes([make_node], name, spin=None if spin is None else (lambda nodes: spin(nodes[0])),
+                     on_exit=None if on_exit is None else (lambda nodes: on_exit(nodes[0])), args=args)
+
+
+def run_nodes(makers, name, *, spin=None, on_exit=None, args=None) -> int:
+    """:func:`run_node` for several nodes in one process (a component container): they are
+    built in order (a configuration error in any of them destroys those already built and exits
+    with 2), then spun by one single-threaded executor, or by ``spin(nodes)``. ``on_exit(nodes)``
+    as in :func:`run_node`."""
     import gc
     import sys
 
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     from .config import ConfigError
 
     rclpy.init(args=args)
+    nodes = []
     try:
-        node = make_node()
+        for make in makers:
+            nodes.append(make())
     except (ConfigError, ValueError, OSError) as e:
         print(f"{name}: {e}", file=sys.stderr)
+        for n in nodes:
+            n.destroy_node()
         rclpy.try_shutdown()
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -108,12 +121,19 @@ def run_node(make_node, name, *, spin=None, on_exit=None, args=None) -> int:
     gc.freeze()
     rc = 0
     try:
-        (spin or rclpy.spin)(node)
+        if spin is not None:
+            spin(nodes)
+        else:
+            executor = SingleThreadedExecutor()
+            for n in nodes:
+                executor.add_node(n)
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if on_exit is not None:
-            rc = on_exit(node) or 0
-        node.destroy_node()
+            rc = on_exit(nodes) or 0
+        for n in nodes:
+            n.destroy_node()
         rclpy.try_shutdown()
     return rc

@@ -285,7 +285,7 @@ class ReachPlanner:
         budget = req.time_limit if req.time_limit > 0 else 10.0
         deadline = t0 + budget
         results, rejected = [], []
-        timed_out = False
+        timed_out = ran_out = False
         for k, (mode, (q_goals, sides, raw, cost)) in enumerate(sorted(goals.items(), key=lambda kv: kv[1][3])):
             if cancelled():
                 return PlanResult(CANCELED, "canceled", planning_time=time.perf_counter() - t0)
@@ -294,23 +294,21 @@ class ReachPlanner:
                 continue
             remaining = deadline - time.perf_counter()
             if remaining <= 0:
-                timed_out = True
+                timed_out = ran_out = True
                 break
             share = remaining / (len(goals) - k)
             r = self._plan_mode(q_start, q_goals, mode, sides, share, req.seed, feedback, cancelled, t0)
-            if r is None:
-                if cancelled():
-                    return PlanResult(CANCELED, "canceled", planning_time=time.perf_counter() - t0)
-                timed_out = True
-                continue
-            if r.code != SUCCESS:
+            if cancelled() and r.code != SUCCESS:
+                return PlanResult(CANCELED, "canceled", planning_time=time.perf_counter() - t0)
+            if r.code != SUCCESS:  # TIMEOUT or NO_PATH: the message says which and why
+                timed_out |= r.code == TIMEOUT
                 rejected.append(r.message)
                 continue
             r.goal_cost_raw, r.goal_cost = raw, cost
             results.append(r)
         if not results:
             code = TIMEOUT if timed_out else NO_PATH
-            why = "; ".join(rejected + (["no path found within the time limit"] if timed_out else []))
+            why = "; ".join(rejected + ([f"the time limit ({budget:.1f} s) ended before every mode was searched"] if ran_out else []))
             return PlanResult(code, why or "the start state is not valid in any requested mode",
                               planning_time=time.perf_counter() - t0)
         best = min(results, key=lambda r: r.path_cost)
@@ -358,10 +356,11 @@ class ReachPlanner:
         timing. A path that fails the final check (``BandAwareMotionValidator.
         first_invalid_motion``: a band's length jumps between the search's checked states) does
         not end the mode: the search starts again, with the seed ``seed + RETRY_SEED_STRIDE * k``
-        after k refused paths, while the mode's budget lasts. Returns None if no search
-        found a path in time and none was refused, or if the budget ended before a path found
-        was checked (the limit holds up to the timing of a checked path, 0.2-0.3 s ROS-free);
-        a NO_PATH PlanResult if every path found was refused, else the SUCCESS PlanResult."""
+        after k refused paths, while the mode's budget lasts. Returns a TIMEOUT PlanResult if
+        no search found a path in time and none was refused, or if the budget ended before a
+        path found was checked (the limit holds up to the timing of a checked path, 0.2-0.3 s
+        ROS-free; the message tells the two apart); a NO_PATH PlanResult if every path found
+        was refused, else the SUCCESS PlanResult."""
         si, checker, motion = band_aware_space_information(self.space, self.ev, sides, no_contact=mode == 0,
                                                            resolution=self.params.resolution)
         # the search, the shortcutting and the final check stop at the end of the mode's
@@ -385,7 +384,9 @@ class ReachPlanner:
             if bad is not None and bad >= 0 and path is not found:
                 path, bad = found, motion.first_invalid_motion(found, deadline=end)
             if bad is None:
-                return None
+                return PlanResult(TIMEOUT, f"mode {mode}: a path was found, but its final check did not "
+                                  f"finish within the mode's share of the time limit ({time_budget:.1f} s)"
+                                  + (f", after {len(refused)} refused" if refused else ""))
             if bad < 0:
                 break
             refused.append(f"motion {bad} of search {len(refused) + 1}")
@@ -393,7 +394,8 @@ class ReachPlanner:
                 break
         if found is None or bad >= 0:
             if not refused:
-                return None
+                return PlanResult(TIMEOUT, f"mode {mode}: no path found within the mode's share of the "
+                                  f"time limit ({time_budget:.1f} s)")
             return PlanResult(NO_PATH, f"mode {mode}: every path found fails the final check ("
                               + ", ".join(refused) + "; a band's length jumps between the search's "
                               "checked states)")

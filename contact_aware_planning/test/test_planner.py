@@ -6,7 +6,7 @@ import pytest
 from contact_aware_common.band_model import ABOVE, BELOW, NO_CONTACT
 from contact_aware_planning.goal_optimization import optimize_goal
 from contact_aware_planning.ik import pose_se3
-from contact_aware_planning.planner import (ANY, CANCELED, INVALID_GOAL, NO_IK, NO_PATH, SUCCESS,
+from contact_aware_planning.planner import (ANY, CANCELED, INVALID_GOAL, NO_IK, NO_PATH, SUCCESS, TIMEOUT,
                                             PlanRequest, ReachPlanner)
 from contact_aware_planning.postprocess import densify
 from contact_aware_common.config import load_robot, load_scene
@@ -114,6 +114,19 @@ def test_bad_goals(planner, kw, code, text):
         setattr(req, k, v)
     r = planner.plan(ROBOT.home, req)
     assert r.code == code and text in r.message, r.message
+
+
+def test_a_timeout_says_why(planner):
+    """A plan out of time is TIMEOUT, and its message says where the time ran out: before a
+    mode's search began, or within the mode's share (no path found, or one found and not
+    checked in time)."""
+    r = planner.plan(ROBOT.home, request(BELOW, 0, time_limit=1e-3))
+    assert r.code == TIMEOUT and "ended before every mode was searched" in r.message, r.message
+    r = planner.plan(ROBOT.home, request(BELOW, 0, time_limit=r.planning_time + 0.05))
+    assert r.code == TIMEOUT, r.message
+    assert ("mode 2: no path found within the mode's share" in r.message
+            or "mode 2: a path was found, but its final check did not finish" in r.message
+            or "ended before every mode was searched" in r.message), r.message
 
 
 def test_cancel_stops_planning(planner):
