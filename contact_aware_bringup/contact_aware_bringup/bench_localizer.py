@@ -27,9 +27,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--states", type=int, default=4000)
     ap.add_argument("--refresh", type=int, default=10, help="states between candidate refreshes")
+    ap.add_argument("--prune-torque", type=float, default=None,
+                    help="the localiser's prune_torque (N m; default: the localiser's; 0: no finger pruning)")
     a = ap.parse_args(argv)
     sim = make_sim("panda", "stowing")
-    loc = ContactLocalizer(sim.robot, sim.scene, refresh_states=0)
+    opts = {} if a.prune_torque is None else {"prune_torque": a.prune_torque}
+    loc = ContactLocalizer(sim.robot, sim.scene, refresh_states=0, **opts)
     q0 = sim.robot.home.copy()
     q1 = q0.copy()
     q1[1], q1[3] = 0.2, -1.2  # shoulder and elbow forward: the hand goes through the bands

@@ -9,6 +9,13 @@ state, and its *force error* is |localised force on the link - true force on the
 contact is *spurious*.
 
     python -m contact_aware_bringup.localization <bag> [<bag> ...]
+    python -m contact_aware_bringup.localization --replay <bag> [<bag> ...]
+
+``--replay`` runs the localiser of this checkout (``ContactLocalizer``, the node's defaults,
+candidates refreshed every ``REPLAY_REFRESH`` states) again on the bag's joint states and
+external torques, open loop, and judges its contacts against the same ground truth: a change of
+the localiser is measured on the data of a recorded run (the arm moved as the recorded localiser
+let it). It also prints where the spurious contacts are (link/object, share, median force).
 """
 from __future__ import annotations
 
@@ -45,12 +52,19 @@ def localization_figures(bag_path, min_force: float = 2.0) -> dict:
             found[_stamp(msg.header)] = _per_link(msg.contacts)
     if not found:
         return {}
+    figs = _score([(truth[t], loc) for t, loc in found.items() if t in truth], min_force)
+    figs["states"] = len(found)
+    return figs
+
+
+REPLAY_REFRESH = 3  # states between candidate refreshes in a replay (the node's child process: 1-3)
+
+
+def _score(pairs, min_force: float = 2.0) -> dict:
+    """The figures of (truth per link, localised per link) pairs, as ``localization_figures``."""
     samples = named = spurious = reported = 0
     err, total_err = [], []
-    for t, loc in found.items():
-        tr = truth.get(t)
-        if tr is None:
-            continue
+    for tr, loc in pairs:
         reported += len(loc)
         spurious += sum(1 for l in loc if tr.get(l, 0.0) <= 0.0)
         for link, f in tr.items():
@@ -61,10 +75,62 @@ def localization_figures(bag_path, min_force: float = 2.0) -> dict:
         if sum(tr.values()) > min_force:
             total_err.append(abs(sum(loc.values()) - sum(tr.values())))
     med = lambda x: float(np.median(x)) if x else float("nan")  # noqa: E731
-    return {"states": len(found), "truth_samples": samples,
+    return {"states": len(pairs), "truth_samples": samples,
             "right_link_share": named / samples if samples else float("nan"),
             "median_force_error": med(err), "median_total_force_error": med(total_err),
             "spurious_share": spurious / reported if reported else 0.0}
+
+
+def replay_figures(bag_path, robot: str = "panda", scene_file: str | None = None, **options) -> dict:
+    """Run ``ContactLocalizer`` on the bag's joint states and external torques (the latest torque
+    at each state, as the node does) and score it against the bag's ground truth. The scene is
+    the one the run's simulator wrote into the bag's directory (``scene.yaml``) unless
+    ``scene_file`` names one. Adds ``spurious_by``: {"link object": (count, median force)}."""
+    from pathlib import Path
+
+    from contact_aware_common.config import load_robot, load_scene_for
+    from contact_aware_control.contact_localization import ContactLocalizer
+
+    from .bag import messages
+
+    rob = load_robot(robot)
+    if scene_file is None:
+        cand = [Path(bag_path) / "scene.yaml", Path(bag_path).parent / "scene.yaml"]
+        scene_file = next((str(c) for c in cand if c.exists()), "stowing")
+    loc = ContactLocalizer(rob, load_scene_for(rob, scene_file), refresh_states=REPLAY_REFRESH, **options)
+    band_links = set(rob.band_contact_links)
+    stops = 0
+    truth, found, tau = {}, {}, None
+    spur: dict = {}
+    for m in messages(bag_path, topics={ri.SIM_CONTACTS, ri.JOINT_STATES, ri.EXTERNAL_TORQUES}):
+        msg = m.message
+        if m.topic == ri.SIM_CONTACTS:
+            truth[_stamp(msg.header)] = _per_link(msg.contacts)
+        elif m.topic == ri.EXTERNAL_TORQUES:
+            tau = np.array([msg.effort[list(msg.name).index(n)] for n in rob.joint_names], float)
+        elif tau is not None:
+            q = np.array([msg.position[list(msg.name).index(n)] for n in rob.joint_names], float)
+            out = loc.update(q, tau)
+            if loc.tared:
+                found[_stamp(msg.header)] = out
+    pairs = []
+    for t, out in found.items():
+        tr = truth.get(t)
+        if tr is None:
+            continue
+        lf = _per_link(out)
+        pairs.append((tr, lf))
+        stops += any(c.link not in band_links and not c.object.startswith("cabinet/") and c.force >= 2.0
+                     and tr.get(c.link, 0.0) < 1.0 for c in out)
+        for c in out:
+            if tr.get(c.link, 0.0) <= 0.0:
+                spur.setdefault(f"{c.link} {c.object}", []).append(c.force)
+    figs = _score(pairs)
+    figs["false_restricted_stop_share"] = stops / len(pairs) if pairs else 0.0
+    n = sum(len(v) for v in spur.values()) or 1
+    figs["spurious_by"] = {k: (len(v), len(v) / n, float(np.median(v)))
+                           for k, v in sorted(spur.items(), key=lambda kv: -len(kv[1]))}
+    return figs
 
 
 def pooled(figs: list[dict]) -> dict:
@@ -80,13 +146,15 @@ def pooled(figs: list[dict]) -> dict:
 
 
 def main(argv=None) -> int:
-    paths = sys.argv[1:] if argv is None else argv
+    paths = sys.argv[1:] if argv is None else list(argv)
+    replay = "--replay" in paths
+    paths = [p for p in paths if p != "--replay"]
     if not paths:
         print(__doc__)
         return 2
     figs = []
     for p in paths:
-        f = localization_figures(p)
+        f = replay_figures(p) if replay else localization_figures(p)
         figs.append(f)
         if not f:
             print(f"{p}: no contacts from the localiser")
@@ -94,6 +162,8 @@ def main(argv=None) -> int:
         print(f"{p}: {f['truth_samples']} truth samples > 2 N, right link {100 * f['right_link_share']:.1f} %, "
               f"median force error {f['median_force_error']:.2f} N (total {f['median_total_force_error']:.2f} N), "
               f"spurious {100 * f['spurious_share']:.1f} % of localised contacts")
+        for k, (n, share, fm) in list(f.get("spurious_by", {}).items())[:6]:
+            print(f"    spurious on {k}: {n} ({100 * share:.0f} %), median {fm:.1f} N")
     if len(paths) > 1 and pooled(figs):
         t = pooled(figs)
         print(f"pooled over {t['runs']} runs: right link {100 * t['right_link_share']:.1f} %, median of the runs' "

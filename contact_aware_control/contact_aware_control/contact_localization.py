@@ -25,10 +25,21 @@ and the normal force f_i).
 
        min_f || Ju^T f - (tau_ext - b) ||^2 + rho ||f||^2   s.t.  f >= 0,
 
-   (scipy's NNLS on the stacked system). The candidates with a force above
-   ``force_threshold`` are the localised contacts. A residual whose norm is below
-   ``detection_torque`` is noise: no contact.
-3. **Bias.** ``b`` is the mean of the first ``tare_states`` torques (the robot at rest, nothing
+   (scipy's NNLS on the stacked system). A residual whose norm is below ``detection_torque``
+   is noise: no contact.
+3. **A finger the torques cannot tell from the hand.** NNLS spreads a torque over every
+   candidate that explains part of it. The hand and a finger are one rigid body behind the same
+   joints, a few centimetres apart, so a band on the hand is also explained, almost as well, by
+   a force on a finger, and a finger on a band at the restricted links' 2 N bound stops the arm
+   (in the torque-sensing trials, 2-24 % of a run's states had such a spurious finger contact).
+   So a reported band contact on a link outside the robot's ``band_contact_links`` is dropped
+   when the other candidates explain the torque without it: NNLS again over the candidates that
+   carry force and those on the same band (the hand may take the force over), kept if the
+   torque left unexplained, ``sqrt(||r_pruned||^2 - ||r_full||^2)`` over all such drops, stays
+   below ``prune_torque``. The planner keeps those links off the bands, so where the torques
+   cannot tell, the hand is the likelier. A finger contact that only a finger explains stays.
+   The candidates with a force above ``force_threshold`` are the localised contacts.
+4. **Bias.** ``b`` is the mean of the first ``tare_states`` torques (the robot at rest, nothing
    within reach: a tare as on the robot), then tracked while no candidate exists (the arm in
    free space) by a first-order filter of time constant ``bias_time_constant``.
 
@@ -93,7 +104,7 @@ class ContactLocalizer:
     def __init__(self, robot: RobotConfig, scene: SceneConfig, model: RobotModel | None = None, *,
                  candidate_distance=0.04, refresh_states=10, force_threshold=1.0, detection_torque=0.5,
                  regularization=1e-3, tare_states=300, bias_time_constant=5.0, period=1e-3,
-                 cone_angle=0.5):
+                 cone_angle=0.5, prune_torque=0.5):
         self.robot, self.scene = robot, scene
         self.model = model or RobotModel(robot)
         self.surface = RobotSurface(robot, self.model)
@@ -103,6 +114,8 @@ class ContactLocalizer:
         self.detection_torque = float(detection_torque)
         self.rho = float(regularization)
         self.cone_angle = float(cone_angle)
+        self.prune_torque = float(prune_torque)
+        self.band_links = set(robot.band_contact_links)
         self.tare_states = int(tare_states)
         self.bias_gain = min(1.0, float(period) / float(bias_time_constant))
         T = scene.cabinet_transform(with_error=False)  # the nominal cabinet: the real pose is unknown
@@ -261,8 +274,9 @@ class ContactLocalizer:
         pts = [self.surface.to_world(c.link, c.local) for c in cands]
         cols = [c.directions @ self.model.point_jacobian(c.link, p) for c, p in zip(cands, pts)]
         A = np.vstack(cols).T                                                 # n x (5 m)
-        m = A.shape[1]
-        f, _ = nnls(np.vstack([A, np.sqrt(self.rho) * np.eye(m)]), np.r_[r, np.zeros(m)])
+        unlikely = [c.object in self.band_side and c.link not in self.band_links for c in cands]
+        f = self._prune(A, r, self._nnls(A, r), np.cumsum([0] + [len(c) for c in cols]),
+                        [c.object for c in cands], unlikely)
         self.residual_norm = float(np.linalg.norm(A @ f - r))
         out, k, norms = [], 0, []
         for c, p in zip(cands, pts):
@@ -275,6 +289,38 @@ class ContactLocalizer:
                 out.append(LocalizedContact(c.link, c.object, p, F / fn, fn))
         self._decide_sides(cands, norms)
         return out
+
+
+    def _nnls(self, A, r) -> np.ndarray:
+        """min ||A f - r||^2 + rho ||f||^2 over f >= 0 (step 2)."""
+        m = A.shape[1]
+        return nnls(np.vstack([A, np.sqrt(self.rho) * np.eye(m)]), np.concatenate([r, np.zeros(m)]))[0]
+
+    def _prune(self, A, r, f, bounds, objects, unlikely) -> np.ndarray:
+        """Step 3: each reported ``unlikely`` candidate (columns ``bounds[g]:bounds[g+1]`` of A),
+        the weakest first, is dropped if NNLS over the other columns that carry force and the
+        likely candidates on its object explains the torque within ``prune_torque`` of the
+        full fit."""
+        if self.prune_torque <= 0:
+            return f
+        G = len(bounds) - 1
+        force = [float(np.sum(f[bounds[g]:bounds[g + 1]])) for g in range(G)]  # unit directions: >= the resultant
+        suspects = sorted((force[g], g) for g in range(G) if unlikely[g] and force[g] >= self.force_threshold)
+        if not suspects:
+            return f
+        budget = float(np.sum((A @ f - r) ** 2)) + self.prune_torque ** 2
+        for _, g in suspects:
+            use = f > 0
+            use[bounds[g]:bounds[g + 1]] = False
+            for h in range(G):
+                if objects[h] == objects[g] and not unlikely[h]:
+                    use[bounds[h]:bounds[h + 1]] = True
+            cols = np.nonzero(use)[0]
+            fg = self._nnls(A[:, cols], r) if cols.size else np.zeros(0)
+            if float(np.sum((A[:, cols] @ fg - r) ** 2)) < budget:
+                f = np.zeros_like(f)
+                f[cols] = fg
+        return f
 
 
 def _cone(n, angle) -> np.ndarray:

@@ -81,3 +81,65 @@ def test_a_wall_push_is_localised_on_the_right_link_with_its_force():
         assert abs(sum(found.values()) - total) < 0.15 * total, (found, truth)
         checked += 1
     assert checked == 600
+
+
+def _two_candidate_localizer(links, objects, normals, q, **options):
+    """A localiser of the stowing scene, tared with zero bias, whose candidates are one surface
+    point per link (the points of ``links[0]`` and ``links[1]`` closest to each other) on
+    ``objects`` with ``normals``; the candidates are not refreshed (``refresh_states`` 0)."""
+    from contact_aware_common.config import load_scene
+    from contact_aware_control.contact_localization import Candidate, _cone
+
+    robot = load_robot("panda")
+    loc = ContactLocalizer(robot, load_scene("stowing"), refresh_states=0, tare_states=1, **options)
+    loc.update(q, np.zeros(7))  # the tare: zero bias
+    S = loc.surface
+    P = S.points(q)
+    a = P[S.point_link == S.link_names.index(links[0])]
+    b = P[S.point_link == S.link_names.index(links[1])]
+    i, j = np.unravel_index(np.argmin(np.linalg.norm(a[:, None] - b[None], axis=2)), (len(a), len(b)))
+    pts = [a[i], b[j]]
+    cands = [Candidate(link, obj, S.to_local(link, p), np.asarray(n, float) / np.linalg.norm(n))
+             for link, obj, p, n in zip(links, objects, pts, normals)]
+    for c in cands:
+        c.directions = _cone(c.normal, loc.cone_angle)
+    loc.use_candidates(cands)
+    return loc, pts
+
+
+def _torque(loc, q, link, point, normal, force):
+    """The joint torques of ``force`` (N) along ``normal`` on ``link`` at ``point`` (world)."""
+    loc.model.update(q)
+    return loc.model.point_jacobian(link, point).T @ (force * np.asarray(normal, float) / np.linalg.norm(normal))
+
+
+def test_a_hand_contact_on_a_band_is_not_split_onto_a_finger_the_torques_cannot_tell_apart():
+    """The hand and a finger are one rigid body behind joints 1-7: a band pushing the hand gives
+    torques that a force on the finger a few centimetres away explains almost as well. NNLS alone
+    spreads the force over both, and a finger on a band at its 2 N bound stops the arm. Pruned
+    (step 3), the hand carries the force (within 10 %) and no finger contact is reported; with
+    pruning off, the spread is there."""
+    robot = load_robot("panda")
+    q = robot.home.copy()
+    n = [0.0, -1.0, 0.3]
+    found = {}
+    for prune in (0.5, 0.0):
+        loc, pts = _two_candidate_localizer(["panda_hand", "panda_leftfinger"], ["band_low", "band_low"],
+                                            [n, n], q, prune_torque=prune)
+        tau = _torque(loc, q, "panda_hand", pts[0], n, 8.0) + 0.05 * np.sin(np.arange(7))  # 8 N, sensor noise
+        found[prune] = {c.link: c.force for c in loc.update(q, tau)}
+    assert "panda_leftfinger" not in found[0.5], found
+    assert abs(found[0.5]["panda_hand"] - 8.0) < 0.8, found
+    assert found[0.0].get("panda_leftfinger", 0.0) >= 1.0, found  # what the pruning removes
+
+
+def test_pruning_keeps_two_contacts_the_torques_tell_apart():
+    """Two real contacts whose torques differ (link 4 and the hand, on the two bands) both stay,
+    each with its force within 15 %."""
+    robot = load_robot("panda")
+    q = robot.home.copy()
+    n4, nh = [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]
+    loc, pts = _two_candidate_localizer(["panda_link4", "panda_hand"], ["band_high", "band_low"], [n4, nh], q)
+    tau = _torque(loc, q, "panda_link4", pts[0], n4, 6.0) + _torque(loc, q, "panda_hand", pts[1], nh, 5.0)
+    found = {c.link: c.force for c in loc.update(q, tau)}
+    assert abs(found.get("panda_link4", 0.0) - 6.0) < 0.9 and abs(found.get("panda_hand", 0.0) - 5.0) < 0.75, found

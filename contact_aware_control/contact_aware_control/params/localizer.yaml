@@ -49,6 +49,13 @@ contact_localizer:
     read_only: true
     validation:
       gt_eq<>: [0.0]
+  prune_torque:
+    type: double
+    default_value: 0.5
+    description: "N m, a localised contact whose removal leaves at most this much more torque unexplained (over all removals) is dropped and its force goes to the others: the fewest contacts that explain the torque; 0: NNLS's spread as it is"
+    read_only: true
+    validation:
+      gt_eq<>: [0.0]
   cone_angle:
     type: double
     default_value: 0.5
