@@ -173,7 +173,7 @@ class ImpactBound:
         pin.updateGeometryPlacements(model, data, self.gm, self.gd)
         gm, gd, nominal, grown = self.gm, self.gd, self.pair_ids[0], self.pair_ids[1]
         m = near_k.size
-        P, C, Pg = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
+        P, C, Pg = np.zeros((m, 3)), np.zeros((m, 3)), np.zeros((m, 3))  # a touching pair's stay 0: no garbage in delta
         touching = np.zeros(m, bool)
         for i, (k, j) in enumerate(zip(near_k.tolist(), near_j.tolist())):
             res = pin.computeDistance(gm, gd, nominal[k][j])
