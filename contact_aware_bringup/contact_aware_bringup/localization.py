@@ -85,11 +85,15 @@ def replay_figures(bag_path, robot: str = "panda", scene_file: str | None = None
     """Run ``ContactLocalizer`` on the bag's joint states and external torques (the latest torque
     at each state, as the node does) and score it against the bag's ground truth. The scene is
     the one the run's simulator wrote into the bag's directory (``scene.yaml``) unless
-    ``scene_file`` names one. Adds ``spurious_by``: {"link object": (count, median force)}."""
+    ``scene_file`` names one. Adds ``spurious_by``: {"link object": (count, share, median force)}
+    and ``false_restricted_stop_share``: the share of states with a localised band contact of at
+    least 2 N (the restricted links' bound) on a link outside ``band_contact_links`` that has no
+    true contact of 1 N."""
     from pathlib import Path
 
     from contact_aware_common.config import load_robot, load_scene_for
     from contact_aware_control.contact_localization import ContactLocalizer
+    from contact_aware_control.localizer_node import joint_efforts
 
     from .bag import messages
 
@@ -107,9 +111,8 @@ def replay_figures(bag_path, robot: str = "panda", scene_file: str | None = None
         if m.topic == ri.SIM_CONTACTS:
             truth[_stamp(msg.header)] = _per_link(msg.contacts)
         elif m.topic == ri.EXTERNAL_TORQUES:
-            tau = np.array([msg.effort[list(msg.name).index(n)] for n in rob.joint_names], float)
-        elif tau is not None:
-            q = np.array([msg.position[list(msg.name).index(n)] for n in rob.joint_names], float)
+            tau = joint_efforts(msg, rob.joint_names)
+        elif tau is not None and (q := ri.joint_positions(msg, rob.joint_names)) is not None:
             out = loc.update(q, tau)
             if loc.tared:
                 found[_stamp(msg.header)] = out

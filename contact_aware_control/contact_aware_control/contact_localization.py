@@ -290,7 +290,6 @@ class ContactLocalizer:
         self._decide_sides(cands, norms)
         return out
 
-
     def _nnls(self, A, r) -> np.ndarray:
         """min ||A f - r||^2 + rho ||f||^2 over f >= 0 (step 2)."""
         m = A.shape[1]
