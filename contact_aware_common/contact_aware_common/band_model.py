@@ -29,6 +29,7 @@ bound ``f' <= f_max`` will meet when the robot follows the plan (README, "The pl
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,6 +50,10 @@ class BandState:
     deformation: np.ndarray = field(default_factory=lambda: np.zeros(3))         # d_b, unit (0 if none)
     tension: float = 0.0         # N, T = k max(0, L - L_free) (0 without a stiffness)
     load: float = 0.0            # N, T sum_k |u_k + v_k| in the band's plane: its force on the robot
+    plane_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (K, 2) the path's (s, h)
+    # the surface points it was evaluated on (N x 3) and their signed distance from the rest
+    # plane (N, < 0: crossed): what ``clearance_within`` reads (None outside the modes)
+    surface: tuple | None = None
 
     @property
     def stretch(self) -> float:
@@ -77,6 +82,14 @@ class BandModel:
         self.e_h = h / np.linalg.norm(h)
         self.e_n = np.cross(self.e_s, self.e_h)  # normal of the rest plane
         self._n0 = float(self.b0 @ self.e_n)
+        # the band's frame: a point's coordinates (distance from the rest plane, s, h) are
+        # ``p @ _frame - _origin``, one product for all surface points
+        self._frame = np.column_stack([self.e_n, self.e_s, self.e_h])
+        self._origin = self.b0 @ self._frame
+        self._rest_path = np.vstack([self.b0, self.b1])
+        self._rest_path.flags.writeable = False
+        self._rest_plane_path = np.array([[0.0, 0.0], [self.L0, 0.0]])
+        self._rest_plane_path.flags.writeable = False
 
     def crossing_side(self, points) -> np.ndarray:
         """Signed distance of points from the rest plane (sign: side of e_n)."""
@@ -85,44 +98,47 @@ class BandModel:
     def evaluate(self, points, point_link, link_names, mode, *, robot_side=-1.0) -> BandState:
         """``points``: robot surface (N x 3); ``robot_side``: sign of the robot base's side of
         the rest plane (points on the other side have crossed it)."""
-        state = BandState(self.L0, self.L0, self.max_length, np.vstack([self.b0, self.b1]),
-                          tension=self.stiffness * max(0.0, self.L0 - self.free_length))
-        if mode not in (ABOVE, BELOW):
+        state = BandState(self.L0, self.L0, self.max_length, self._rest_path,
+                          tension=self.stiffness * max(0.0, self.L0 - self.free_length),
+                          plane_path=self._rest_plane_path)
+        if mode not in (ABOVE, BELOW) or not len(points):
             return state
-        cross = (points @ self.e_n - self._n0) * robot_side
-        crossed = np.nonzero(cross < 0)[0]
-        if crossed.size == 0:
+        dist = (points @ self.e_n - self._n0) * robot_side   # < 0: crossed the rest plane
+        state.surface = (points, dist)
+        close = np.flatnonzero(dist < 0)
+        if not close.size:
             return state
-        rel = points[crossed] - self.b0
-        s = rel @ self.e_s
-        h = rel @ self.e_h
+        sh = points[close] @ self._frame[:, 1:] - self._origin[1:]   # (s, h) in the band plane
+        s, h = sh[:, 0], sh[:, 1]
         sign = 1.0 if mode == ABOVE else -1.0           # robot above: band below the points
-        hs = sign * h - self.radius                     # height above the band line, offset
-        keep = (s > 0) & (s < self.L0) & (hs < 0)        # points the straight band would cut
-        if not np.any(keep):
+        # within the span, and cut by the straight band (the height above the band line,
+        # offset by the radius, below 0)
+        keep = np.flatnonzero((s > 0) & (s < self.L0) & ((h < self.radius) if sign > 0 else (h > -self.radius)))
+        if not keep.size:
             return state
-        cand = crossed[keep]
-        s, hs = s[keep], hs[keep]
+        s, h = s[keep], h[keep]
         # the taut band in the plane: the lower convex chain of the anchors and the candidates
-        chain = lower_chain(s, hs, self.L0)
-        # 3-D positions of its vertices: the anchors, and the surface points offset by the band radius
-        path = np.vstack([self.b0, points[cand[chain]] - sign * self.radius * self.e_h, self.b1])
-        state.path = path
-        state.length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
-        idx = cand[chain]
+        chain = lower_chain(s, sign * h - self.radius, self.L0)
+        idx = close[keep[chain]]
+        # its vertices: the anchors, and the surface points offset by the band radius (a few:
+        # Python floats from here on), in 3-D and in the band plane (s, h)
+        off = sign * self.radius * self.e_h
+        path = [tuple(self.b0)] + [tuple(p) for p in (points[idx] - off).tolist()] + [tuple(self.b1)]
+        path2 = [(0.0, 0.0)] + list(zip(s[chain].tolist(), (h[chain] - sign * self.radius).tolist())) + [(self.L0, 0.0)]
+        length, normals = _polyline(path)
+        state.path = np.array(path)
+        state.plane_path = np.array(path2)
+        state.length = length
         state.contact_index = idx
-        state.contact_points = points[idx] if len(idx) else np.zeros((0, 3))
+        state.contact_points = points[idx]
         state.contact_links = [link_names[point_link[i]] for i in idx]
-        u = path[:-2] - path[1:-1]
-        v = path[2:] - path[1:-1]
-        nrm = _unit(u) + _unit(v)                       # the band pulls the robot this way
-        state.contact_normals = nrm / np.maximum(np.sqrt(np.einsum("ij,ij->i", nrm, nrm)), 1e-12)[:, None]
-        d = -state.contact_normals.sum(axis=0)
-        state.deformation = d / np.linalg.norm(d) if np.linalg.norm(d) > 0 else d
+        state.contact_normals = np.array(normals).reshape(-1, 3)   # the band pulls the robot this way
+        d = [-sum(n[k] for n in normals) for k in range(3)]
+        nd = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+        state.deformation = np.array(d) / nd if nd > 0 else np.zeros(3)
         if self.stiffness > 0:
             state.tension = self.stiffness * max(0.0, state.length - self.free_length)
-            state.load = state.tension * planar_turning(np.column_stack([(path - self.b0) @ self.e_s,
-                                                                         (path - self.b0) @ self.e_h]))
+            state.load = state.tension * planar_turning(path2)
         return state
 
     def _gaps(self, points, state: BandState, mode, robot_side, upto):
@@ -132,19 +148,35 @@ class BandModel:
         the band plane (0 once below it): ``evaluate``'s rule for touching. None if no point."""
         if mode not in (ABOVE, BELOW) or not len(points) or len(state.path) < 2:
             return None
-        depth = np.maximum(0.0, (points @ self.e_n - self._n0) * robot_side)  # to the plane
-        close = np.flatnonzero(depth < upto)
-        rel = points[close] - self.b0
-        s = rel @ self.e_s
-        within = (s > 0) & (s < self.L0)
-        if not np.any(within):
+        dist = (points @ self.e_n - self._n0) * robot_side       # > 0: not crossed, to the plane
+        close = np.flatnonzero(dist < upto)
+        sh = points[close] @ self._frame[:, 1:] - self._origin[1:]
+        return self._gaps_of(close, dist[close], sh[:, 0], sh[:, 1], state, mode)
+
+    def _gaps_of(self, close, dist, s, h, state: BandState, mode):
+        """``_gaps`` of points given by their signed distance from the plane and (s, h)."""
+        within = np.flatnonzero((s > 0) & (s < self.L0))
+        if not within.size:
             return None
         close, s = close[within], s[within]
         sign = 1.0 if mode == ABOVE else -1.0
-        hs = sign * (rel[within] @ self.e_h) - self.radius
-        ps = (state.path - self.b0) @ self.e_s                              # the path, s increasing
-        ph = sign * ((state.path - self.b0) @ self.e_h)
-        return close, s, np.maximum(depth[close], np.maximum(0.0, hs - np.interp(s, ps, ph)))
+        hs = sign * h[within] - self.radius
+        pp = state.plane_path if len(state.plane_path) else np.column_stack(
+            [(state.path - self.b0) @ self.e_s, (state.path - self.b0) @ self.e_h])   # s increasing
+        above = hs - np.interp(s, pp[:, 0], sign * pp[:, 1])
+        return close, s, np.maximum(np.maximum(dist[within], 0.0), np.maximum(above, 0.0))
+
+    def clearance_within(self, mask, state: BandState, mode, *, upto) -> float:
+        """``clearance`` of the surface points selected by ``mask`` (boolean, over the points
+        ``state`` was evaluated on), from their distances to the plane that ``evaluate`` kept:
+        the same figure with one projection fewer."""
+        if mode not in (ABOVE, BELOW) or state.surface is None:
+            return float(upto)
+        points, dist = state.surface
+        close = np.flatnonzero(mask & (dist < upto))
+        sh = points[close] @ self._frame[:, 1:] - self._origin[1:]
+        g = self._gaps_of(close, dist[close], sh[:, 0], sh[:, 1], state, mode)
+        return float(upto) if g is None else float(min(upto, np.min(g[2])))
 
     def clearance(self, points, state: BandState, mode, *, robot_side=-1.0, upto=np.inf) -> float:
         """m, how far the nearest of ``points`` (N x 3) is from touching the band of ``state``
@@ -185,8 +217,18 @@ class BandModel:
         return float(min(upto, np.min(gap[far]))) if np.any(far) else float(upto)
 
 
-def _unit(x):
-    return x / np.sqrt(np.einsum("ij,ij->i", x, x))[:, None]
+def _polyline(path):
+    """(length, unit normals) of a 3-D polyline given as tuples: the sum of its segments'
+    lengths, and at each interior vertex the sum of the unit vectors to its two neighbours,
+    normalised (the direction a string along it pulls the vertex)."""
+    seg = [tuple(b[k] - a[k] for k in range(3)) for a, b in zip(path, path[1:])]
+    norms = [math.sqrt(x * x + y * y + z * z) for x, y, z in seg]
+    normals = []
+    for (a, na), (b, nb) in zip(zip(seg, norms), zip(seg[1:], norms[1:])):
+        n = [b[k] / nb - a[k] / na for k in range(3)]
+        nn = max(math.sqrt(n[0] ** 2 + n[1] ** 2 + n[2] ** 2), 1e-12)
+        normals.append((n[0] / nn, n[1] / nn, n[2] / nn))
+    return float(sum(norms)), normals
 
 
 def lower_chain(s, h, length, tol=1e-9) -> np.ndarray:
@@ -196,27 +238,43 @@ def lower_chain(s, h, length, tol=1e-9) -> np.ndarray:
 
     Gift wrapping from the left anchor: the next vertex is the point of least slope seen from
     the current one, the farthest of those within ``tol`` (m) of that line (points on a chord
-    are not vertices), until the right anchor is the next. Each step is one pass over the
-    points; a band has a few vertices.
+    are not vertices), until the right anchor is the next. A band has a few vertices.
 
     Of the graph of the surface points (an edge where no point lies on the wrong side of the
     segment, Li et al.'s shortest path over the surface on the mode's side), these are the
     only edges from anchor to anchor: a point below a chord blocks it, so the shortest path is
     this chain, whatever the edges' 3-D lengths. It replaces Qhull and Dijkstra on that graph,
-    which took 60 % of an evaluation (README, "Benchmarks") for the same path."""
-    S, H = np.append(s, length), np.append(h, 0.0)
+    which took 60 % of an evaluation (README, "Benchmarks") for the same path.
+
+    The lowest point ``m`` is a vertex, and the chain lies on or below the two chords anchor ->
+    ``m`` -> anchor: a point more than ``tol`` above them is inside the triangle they make with
+    the anchor line, so it is dropped first (one vectorised pass; of the 35-350 points a band
+    cuts in the planner's states, 2-25 stay). The wrapping then runs on those few."""
+    s, h = np.asarray(s, float), np.asarray(h, float)
+    if not s.size:
+        return np.zeros(0, int)
+    m = int(np.argmin(h))
+    sm, hm = s[m], h[m]
+    under = np.where(s < sm, hm / sm * s, hm / (length - sm) * (length - s))
+    keep = np.flatnonzero(h <= under + tol)
+    S, H = s[keep].tolist() + [float(length)], h[keep].tolist() + [0.0]
     anchor = len(S) - 1
     chain = []
     cs, ch = 0.0, 0.0
-    for _ in range(len(S)):
-        right = np.flatnonzero(S > cs)
-        ds, dh = S[right] - cs, H[right] - ch
-        m = np.min(dh / ds)
-        on_line = right[dh - m * ds <= tol]
-        k = on_line[np.argmax(S[on_line])]
+    while True:
+        best, k = math.inf, anchor
+        for j, (sj, hj) in enumerate(zip(S, H)):  # the least slope to the right
+            if sj > cs:
+                slope = (hj - ch) / (sj - cs)
+                if slope < best:
+                    best = slope
+        far = -math.inf
+        for j, (sj, hj) in enumerate(zip(S, H)):  # the farthest within tol of that line
+            if sj > cs and (hj - ch) - best * (sj - cs) <= tol and sj > far:
+                far, k = sj, j
         if k == anchor:
             break
-        chain.append(k)
+        chain.append(int(keep[k]))
         cs, ch = S[k], H[k]
     return np.array(chain, int)
 
@@ -224,10 +282,15 @@ def lower_chain(s, h, length, tol=1e-9) -> np.ndarray:
 def planar_turning(path2) -> float:
     """``sum_k |u_k + v_k|`` over the interior vertices of a 2-D polyline (u_k, v_k: unit vectors
     from vertex k to its neighbours); times the tension, the string's total force on what it
-    wraps. Coincident vertices (the same point at two depths) add nothing."""
-    seg = np.diff(np.asarray(path2, float), axis=0)
-    n = np.linalg.norm(seg, axis=1)
-    seg = seg[n > 1e-9] / n[n > 1e-9, None]
-    if len(seg) < 2:
-        return 0.0
-    return float(np.sum(np.linalg.norm(seg[1:] - seg[:-1], axis=1)))
+    wraps. Coincident vertices (the same point at two depths) add nothing. A band's path has a
+    few vertices, so this runs on Python floats."""
+    units = []
+    prev = None
+    for x, y in np.asarray(path2, float).tolist():
+        if prev is not None:
+            dx, dy = x - prev[0], y - prev[1]
+            n = math.hypot(dx, dy)
+            if n > 1e-9:
+                units.append((dx / n, dy / n))
+        prev = (x, y)
+    return float(sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(units, units[1:])))

@@ -84,6 +84,8 @@ class StateEvaluator:
         self.clearance_horizon = 0.05
         self.restricted_points = np.flatnonzero(~np.isin(np.array(self.ps.link_names)[self.ps.point_link],
                                                          list(self.allowed)))
+        self._restricted_mask = np.zeros(len(self.ps.point_link), bool)
+        self._restricted_mask[self.restricted_points] = True
         self.evaluations = 0
         self.collision_checks = 0
 
@@ -142,6 +144,5 @@ class StateEvaluator:
         band at q (``BandModel.clearance``), at most ``clearance_horizon``."""
         if not self.restricted_points.size or not states:
             return math.inf
-        P = self.ps.surface_points(q)[self.restricted_points]
-        return min(bm.clearance(P, st, side, robot_side=rs, upto=self.clearance_horizon)
-                   for bm, st, side, rs in zip(self.bands, states, sides, self.robot_side))
+        return min(bm.clearance_within(self._restricted_mask, st, side, upto=self.clearance_horizon)
+                   for bm, st, side in zip(self.bands, states, sides))

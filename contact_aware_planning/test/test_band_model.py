@@ -207,3 +207,31 @@ def test_the_band_is_the_lower_convex_chain_under_the_points():
         hull = ConvexHull(np.column_stack([np.r_[0.0, 0.6, s], np.r_[0.0, 0.0, h]]))
         expected = sorted(int(v) - 2 for v in hull.vertices if v >= 2)
         assert sorted(chain.tolist()) == expected, trial
+
+
+def test_the_kept_distances_give_the_clearance_of_the_points_themselves():
+    """``clearance_within`` (the restricted links' clearance from the distances ``evaluate``
+    kept) equals ``clearance`` on those links' points, in states near the bands of a plan in
+    each mode; and the planning scene's surface points are the collision vertices where
+    MuJoCo places their geoms."""
+    ev = StateEvaluator(ROBOT, SCENE)
+    ps = ev.ps
+    planner = ReachPlanner(ROBOT, SCENE)
+    near = 0
+    for mode in (ABOVE, BELOW):
+        r = planner.plan(ROBOT.home, PlanRequest(SCENE.goal.position, SCENE.goal.orientation, mode=mode, seed=0))
+        assert r.code == 0
+        sides = ev.sides_for(r.positions[-1], mode)
+        for q in r.positions[::3]:
+            P = ps.surface_points(q)
+            g = ps._pt_geom[0]
+            xmat = ps.data.geom_xmat[g].reshape(3, 3)
+            first = np.flatnonzero(ps._pt_geom == g)
+            np.testing.assert_allclose(P[first], ps.data.geom_xpos[g] + ps._pt_local[first] @ xmat.T, atol=1e-12)
+            states = ev.band_states(q, sides)
+            for bm, st, side, rs in zip(ev.bands, states, sides, ev.robot_side):
+                a = bm.clearance_within(ev._restricted_mask, st, side, upto=ev.clearance_horizon)
+                b = bm.clearance(P[ev.restricted_points], st, side, robot_side=rs, upto=ev.clearance_horizon)
+                assert a == pytest.approx(b, abs=1e-12)
+                near += a < ev.clearance_horizon
+    assert near > 0  # some states bring a finger within the horizon: the comparison is not vacuous
