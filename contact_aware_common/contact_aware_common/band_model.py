@@ -235,10 +235,7 @@ def lower_chain(s, h, length, tol=1e-9) -> np.ndarray:
     """The interior vertices of the lower convex chain from the anchor ``(0, 0)`` to the anchor
     ``(length, 0)`` over the points ``(s_i, h_i)`` (``0 < s_i < length``, ``h_i < 0``), as indices
     into them, left to right: the taut band in its plane, a string pulled straight under them.
-
-    Gift wrapping from the left anchor: the next vertex is the point of least slope seen from
-    the current one, the farthest of those within ``tol`` (m) of that line (points on a chord
-    are not vertices), until the right anchor is the next. A band has a few vertices.
+    A point within ``tol`` (m) of a chord (above it, or under it by less) is not a vertex.
 
     Of the graph of the surface points (an edge where no point lies on the wrong side of the
     segment, Li et al.'s shortest path over the surface on the mode's side), these are the
@@ -249,7 +246,10 @@ def lower_chain(s, h, length, tol=1e-9) -> np.ndarray:
     The lowest point ``m`` is a vertex, and the chain lies on or below the two chords anchor ->
     ``m`` -> anchor: a point more than ``tol`` above them is inside the triangle they make with
     the anchor line, so it is dropped first (one vectorised pass; of the 35-350 points a band
-    cuts in the planner's states, 2-25 stay). The wrapping then runs on those few."""
+    cuts in the planner's states, 2-25 stay). The rest, sorted by ``s``, go through Andrew's
+    monotone chain in Python floats: a vertex is popped while it lies on or above the chord
+    from the one before it to the next point. Of points at one ``(s, h)`` (a surface point
+    repeated at other depths of the band's plane) the first is the vertex."""
     s, h = np.asarray(s, float), np.asarray(h, float)
     if not s.size:
         return np.zeros(0, int)
@@ -257,26 +257,19 @@ def lower_chain(s, h, length, tol=1e-9) -> np.ndarray:
     sm, hm = s[m], h[m]
     under = np.where(s < sm, hm / sm * s, hm / (length - sm) * (length - s))
     keep = np.flatnonzero(h <= under + tol)
-    S, H = s[keep].tolist() + [float(length)], h[keep].tolist() + [0.0]
-    anchor = len(S) - 1
-    chain = []
-    cs, ch = 0.0, 0.0
-    while True:
-        best, k = math.inf, anchor
-        for j, (sj, hj) in enumerate(zip(S, H)):  # the least slope to the right
-            if sj > cs:
-                slope = (hj - ch) / (sj - cs)
-                if slope < best:
-                    best = slope
-        far = -math.inf
-        for j, (sj, hj) in enumerate(zip(S, H)):  # the farthest within tol of that line
-            if sj > cs and (hj - ch) - best * (sj - cs) <= tol and sj > far:
-                far, k = sj, j
-        if k == anchor:
-            break
-        chain.append(int(keep[k]))
-        cs, ch = S[k], H[k]
-    return np.array(chain, int)
+    keep = keep[np.lexsort((h[keep], s[keep]))]
+    chain = [(0.0, 0.0, -1)]
+    for p in list(zip(s[keep].tolist(), h[keep].tolist(), keep.tolist())) + [(float(length), 0.0, -1)]:
+        if p[0] == chain[-1][0]:   # at the same s as the last (not lower: sorted), as the same
+            continue               # point at another depth: the first of them stays
+        while len(chain) >= 2:
+            o, a = chain[-2], chain[-1]
+            if (a[1] - o[1]) * (p[0] - o[0]) >= (p[1] - o[1]) * (a[0] - o[0]) - tol * (p[0] - o[0]):
+                chain.pop()
+            else:
+                break
+        chain.append(p)
+    return np.array([c[2] for c in chain[1:-1]], int)
 
 
 def planar_turning(path2) -> float:

@@ -6,6 +6,8 @@ a seeded generator) until a solution within tolerance is found. Deterministic fo
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -33,20 +35,27 @@ class IKSolver:
         return pin.log6(cur.actInv(target)).vector
 
     def solve_from(self, target: pin.SE3, q0) -> tuple[np.ndarray, bool]:
-        m, d = self.rm.model, self.rm.data
+        m, d, f = self.rm.model, self.rm.data, self.rm.ee_frame_id
+        damp = self.damping * np.eye(6)
         q = np.clip(np.asarray(q0, float), self.lo, self.hi)
         for _ in range(self.max_iter):
-            e = self.error(q, target)
-            if np.linalg.norm(e[:3]) < self.tol_pos and np.linalg.norm(e[3:]) < self.tol_rot:
+            # one kinematics pass gives the frame's pose and its Jacobian
+            pin.computeJointJacobians(m, d, q)
+            pin.updateFramePlacement(m, d, f)
+            e = pin.log6(d.oMf[f].actInv(target)).vector
+            if self._converged(e):
                 return q, True
-            J = pin.computeFrameJacobian(m, d, q, self.rm.ee_frame_id, pin.ReferenceFrame.LOCAL)
-            dq = J.T @ np.linalg.solve(J @ J.T + self.damping * np.eye(6), e)
-            step = np.linalg.norm(dq)
+            J = pin.getFrameJacobian(m, d, f, pin.ReferenceFrame.LOCAL)
+            dq = J.T @ np.linalg.solve(J @ J.T + damp, e)
+            step = math.sqrt(float(dq @ dq))
             if step > 0.5:
                 dq *= 0.5 / step
             q = np.clip(q + dq, self.lo, self.hi)
-        e = self.error(q, target)
-        return q, bool(np.linalg.norm(e[:3]) < self.tol_pos and np.linalg.norm(e[3:]) < self.tol_rot)
+        return q, self._converged(self.error(q, target))
+
+    def _converged(self, e) -> bool:
+        p, r = e[:3].tolist(), e[3:].tolist()
+        return math.hypot(*p) < self.tol_pos and math.hypot(*r) < self.tol_rot
 
     def solutions(self, target: pin.SE3, seeds, rng, attempts=40, accept=None, max_solutions=8):
         """Up to ``max_solutions`` distinct solutions (``accept(q)`` filters, e.g. collisions)."""

@@ -21,6 +21,7 @@ the band model: ``og.RRTConnect(si)`` sees the same validity as ``ContactAwareBi
 """
 from __future__ import annotations
 
+import collections
 import math
 import time
 
@@ -40,6 +41,21 @@ ONSET_JUMP = 5e-3
 # 2 cm between states 0.01 rad apart); the contact-aware BiTRRT's paths in mode BELOW have steps
 # of 1.2 cm within 0.5 mrad on one link, which a 1 cm threshold refused.
 JOIN_JUMP = 2e-2
+
+
+def _coarse_to_fine(k: int):
+    """The indices 1..k of a motion's states, ``k`` first, then the middles of the intervals
+    left, breadth first: each index once."""
+    yield k
+    queue = collections.deque([(0, k)])
+    while queue:
+        lo, hi = queue.popleft()
+        if hi - lo < 2:
+            continue
+        mid = (lo + hi) // 2
+        yield mid
+        queue.append((lo, mid))
+        queue.append((mid, hi))
 
 
 def state_vector(state, n: int) -> np.ndarray:
@@ -84,16 +100,23 @@ class BandAwareMotionValidator(ob.MotionValidator):
         q1, q2 = np.asarray(q1, float), np.asarray(q2, float)
         d = float(np.linalg.norm(q2 - q1))
         k = max(1, int(math.ceil(d / self.resolution)))
-        worst = 0.0
-        prev_q, prev_e = q1, self.checker.evaluation(q1)
-        for i in range(1, k + 1):
-            q = q1 + (q2 - q1) * (i / k)
-            e = self.checker.evaluation(q)
-            if not e.valid or not self._continuous(prev_q, prev_e, q, e, 0, joins=joins):
+        qs = [q1] + [q1 + (q2 - q1) * (i / k) for i in range(1, k + 1)]
+        # the states first, coarse to fine (the end, the middle, the quarters, ...), as OMPL's
+        # DiscreteMotionValidator orders them: an invalid state is met after a few evaluations,
+        # where in order it was met after half the motion on average (most of the shortcuts
+        # tried are invalid). Then the continuity of each step (from state i - 1 to i), in the
+        # same order: each step's test needs only its two states. The verdict is that of
+        # checking in order.
+        order = list(_coarse_to_fine(k))
+        evals = [self.checker.evaluation(q1)] + [None] * k
+        for i in order:
+            evals[i] = self.checker.evaluation(qs[i])
+            if not evals[i].valid:
                 return False, math.inf
-            worst = max(worst, e.cost)
-            prev_q, prev_e = q, e
-        return True, worst
+        for i in order:
+            if not self._continuous(qs[i - 1], evals[i - 1], qs[i], evals[i], 0, joins=joins):
+                return False, math.inf
+        return True, max(e.cost for e in evals[1:])
 
     def _continuous(self, qa, ea, qb, eb, depth, onset=False, joins=False) -> bool:
         """Between two checked states whose band length changes by more than 1 cm, the motion is

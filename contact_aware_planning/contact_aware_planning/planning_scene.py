@@ -69,7 +69,8 @@ class PlanningScene:
 
     def surface_points(self, q) -> np.ndarray:
         """World positions (N x 3) of the robot's surface points at q; ``point_link`` names them.
-        The last few results are kept: a motion check compares each state with the one before."""
+        The last 64 results are kept: a motion check compares each state with the one before,
+        in coarse-to-fine order (``BandAwareMotionValidator.check``)."""
         key = np.asarray(q, float).tobytes()
         P = self._P.get(key)
         if P is None:
@@ -79,7 +80,7 @@ class PlanningScene:
                                 self.data.geom_xpos[g][:, None, :]], axis=1).reshape(-1, 3)
             P = np.ascontiguousarray(self._selector @ X)
             P.flags.writeable = False
-            if len(self._P) >= 4:
+            if len(self._P) >= 64:
                 del self._P[next(iter(self._P))]
             self._P[key] = P
         return P
