@@ -82,10 +82,9 @@ class BandModel:
         self.e_h = h / np.linalg.norm(h)
         self.e_n = np.cross(self.e_s, self.e_h)  # normal of the rest plane
         self._n0 = float(self.b0 @ self.e_n)
-        # the band's frame: a point's coordinates (distance from the rest plane, s, h) are
-        # ``p @ _frame - _origin``, one product for all surface points
-        self._frame = np.column_stack([self.e_n, self.e_s, self.e_h])
-        self._origin = self.b0 @ self._frame
+        # the band's plane: a point's coordinates (s, h) in it are ``p @ _plane - _plane_origin``
+        self._plane = np.column_stack([self.e_s, self.e_h])
+        self._plane_origin = self.b0 @ self._plane
         self._rest_path = np.vstack([self.b0, self.b1])
         self._rest_path.flags.writeable = False
         self._rest_plane_path = np.array([[0.0, 0.0], [self.L0, 0.0]])
@@ -103,13 +102,12 @@ class BandModel:
                           plane_path=self._rest_plane_path)
         if mode not in (ABOVE, BELOW) or not len(points):
             return state
-        dist = (points @ self.e_n - self._n0) * robot_side   # < 0: crossed the rest plane
+        dist = self.crossing_side(points) * robot_side   # < 0: crossed the rest plane
         state.surface = (points, dist)
         close = np.flatnonzero(dist < 0)
         if not close.size:
             return state
-        sh = points[close] @ self._frame[:, 1:] - self._origin[1:]   # (s, h) in the band plane
-        s, h = sh[:, 0], sh[:, 1]
+        s, h = self._plane_coordinates(points[close])
         sign = 1.0 if mode == ABOVE else -1.0           # robot above: band below the points
         # within the span, and cut by the straight band (the height above the band line,
         # offset by the radius, below 0)
@@ -148,21 +146,26 @@ class BandModel:
         the band plane (0 once below it): ``evaluate``'s rule for touching. None if no point."""
         if mode not in (ABOVE, BELOW) or not len(points) or len(state.path) < 2:
             return None
-        dist = (points @ self.e_n - self._n0) * robot_side       # > 0: not crossed, to the plane
-        close = np.flatnonzero(dist < upto)
-        sh = points[close] @ self._frame[:, 1:] - self._origin[1:]
-        return self._gaps_of(close, dist[close], sh[:, 0], sh[:, 1], state, mode)
+        dist = self.crossing_side(points) * robot_side       # > 0: not crossed, to the plane
+        return self._gaps_of(points, np.flatnonzero(dist < upto), dist, state, mode)
 
-    def _gaps_of(self, close, dist, s, h, state: BandState, mode):
-        """``_gaps`` of points given by their signed distance from the plane and (s, h)."""
+    def _plane_coordinates(self, points):
+        """(s, h) of points in the band's plane."""
+        sh = points @ self._plane - self._plane_origin
+        return sh[:, 0], sh[:, 1]
+
+    def _gaps_of(self, points, close, dist, state: BandState, mode):
+        """``_gaps`` of the points ``close`` (indices into ``points``), given every point's
+        signed distance from the plane ``dist``."""
+        s, h = self._plane_coordinates(points[close])
+        dist = dist[close]
         within = np.flatnonzero((s > 0) & (s < self.L0))
         if not within.size:
             return None
         close, s = close[within], s[within]
         sign = 1.0 if mode == ABOVE else -1.0
         hs = sign * h[within] - self.radius
-        pp = state.plane_path if len(state.plane_path) else np.column_stack(
-            [(state.path - self.b0) @ self.e_s, (state.path - self.b0) @ self.e_h])   # s increasing
+        pp = state.plane_path                                      # s increasing
         above = hs - np.interp(s, pp[:, 0], sign * pp[:, 1])
         return close, s, np.maximum(np.maximum(dist[within], 0.0), np.maximum(above, 0.0))
 
@@ -173,9 +176,7 @@ class BandModel:
         if mode not in (ABOVE, BELOW) or state.surface is None:
             return float(upto)
         points, dist = state.surface
-        close = np.flatnonzero(mask & (dist < upto))
-        sh = points[close] @ self._frame[:, 1:] - self._origin[1:]
-        g = self._gaps_of(close, dist[close], sh[:, 0], sh[:, 1], state, mode)
+        g = self._gaps_of(points, np.flatnonzero(mask & (dist < upto)), dist, state, mode)
         return float(upto) if g is None else float(min(upto, np.min(g[2])))
 
     def clearance(self, points, state: BandState, mode, *, robot_side=-1.0, upto=np.inf) -> float:
@@ -207,7 +208,7 @@ class BandModel:
         close, s, gap = g[0][near], g[1][near], g[2][near]
         if not close.size:
             return float(upto)
-        ps = (state.path - self.b0) @ self.e_s
+        ps = state.plane_path[:, 0]
         k = np.clip(np.searchsorted(ps, s) - 1, 0, len(ps) - 2)
         a, b = state.path[k], state.path[k + 1]
         sign = 1.0 if mode == ABOVE else -1.0

@@ -31,8 +31,11 @@ class IKSolver:
     def error(self, q, target: pin.SE3) -> np.ndarray:
         m, d = self.rm.model, self.rm.data
         pin.framesForwardKinematics(m, d, q)
-        cur = d.oMf[self.rm.ee_frame_id]
-        return pin.log6(cur.actInv(target)).vector
+        return self._error_at(target)
+
+    def _error_at(self, target: pin.SE3) -> np.ndarray:
+        """The pose error at the model's last kinematics update."""
+        return pin.log6(self.rm.data.oMf[self.rm.ee_frame_id].actInv(target)).vector
 
     def solve_from(self, target: pin.SE3, q0) -> tuple[np.ndarray, bool]:
         m, d, f = self.rm.model, self.rm.data, self.rm.ee_frame_id
@@ -42,7 +45,7 @@ class IKSolver:
             # one kinematics pass gives the frame's pose and its Jacobian
             pin.computeJointJacobians(m, d, q)
             pin.updateFramePlacement(m, d, f)
-            e = pin.log6(d.oMf[f].actInv(target)).vector
+            e = self._error_at(target)
             if self._converged(e):
                 return q, True
             J = pin.getFrameJacobian(m, d, f, pin.ReferenceFrame.LOCAL)
