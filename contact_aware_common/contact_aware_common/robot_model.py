@@ -22,6 +22,14 @@ def point_jacobian_from(J: np.ndarray, origin: np.ndarray, point) -> np.ndarray:
     return J[:3] - rx @ J[3:]
 
 
+def _floats3(v) -> list[float]:
+    """A 3-vector as Python floats (ValueError for another size)."""
+    x = v.tolist() if isinstance(v, np.ndarray) else [float(c) for c in v]
+    if len(x) != 3:
+        raise ValueError(f"expected a 3-vector, got {len(x)} entries")
+    return x
+
+
 class RobotModel:
     def __init__(self, robot: RobotConfig):
         self.robot = robot
@@ -81,6 +89,25 @@ class RobotModel:
     def reduced_jacobian(self, link: str, point, normal) -> np.ndarray:
         """Ju = n^T J(q, p): 1 x n row."""
         return np.asarray(normal, float) @ self.point_jacobian(link, point)
+
+    def reduced_jacobians(self, links, points, normals) -> np.ndarray:
+        """m x n rows ``Ju_i = n_i^T J(q, p_i)`` of m contacts at once (after update): with
+        ``v_p = v_o + w x (p - o)``, ``n^T J_p = n^T J_v + ((p - o) x n)^T J_w``, the wrench
+        ``(n, (p - o) x n)`` of each contact (in floats: numpy costs more than the arithmetic on
+        3-vectors) against its link's frame Jacobian, one product for all rows."""
+        m = len(links)
+        if m == 0:
+            return np.zeros((0, self.n))
+        W, Js = [], []
+        for link, p, n in zip(links, points, normals):
+            J, o = self.frame_jacobian(link)
+            px, py, pz = _floats3(p)
+            nx, ny, nz = _floats3(n)
+            ox, oy, oz = o.tolist()
+            ax, ay, az = px - ox, py - oy, pz - oz
+            W.append((nx, ny, nz, ay * nz - az * ny, az * nx - ax * nz, ax * ny - ay * nx))
+            Js.append(J)
+        return np.einsum("ra,rab->rb", np.array(W), np.array(Js))
 
     def ee_jacobian(self) -> np.ndarray:
         return pin.getFrameJacobian(self.model, self.data, self.ee_frame_id,

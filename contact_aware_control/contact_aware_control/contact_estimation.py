@@ -65,7 +65,8 @@ class ContactEstimator:
         q = np.asarray(q, float)
         good = [i for i, c in enumerate(contacts) if _finite(c)]
         self.model.update(q)
-        Ju = [self.model.reduced_jacobian(contacts[i].link, contacts[i].position, contacts[i].normal) for i in good]
+        Ju = list(self.model.reduced_jacobians([contacts[i].link for i in good], [contacts[i].position for i in good],
+                                               [contacts[i].normal for i in good]))
         if self.force_source == "joint_torque":
             if tau_ext is None:
                 return None

@@ -68,6 +68,11 @@ class QPResult:
 
 @dataclass
 class _Problem:
+    """The arrays of one problem shape (contacts ``m``, load-bound rows ``ng``, impact rows
+    ``nr``). Made once per shape: the entries that do not change from tick to tick (the
+    objective's Hessian, the impedance's ``Kq`` blocks, the slacks' rows) are written then by
+    the pieces' ``*_structure`` functions, and each tick's pieces write only what changes."""
+
     n: int
     m: int
     ng: int = 0  # load-bound rows (bands touching several links)
@@ -103,54 +108,76 @@ class _Problem:
         self.diag_d = np.arange(2 * n, 2 * n + m) * (self.nx + 1)
         self.diag_s = np.arange(2 * n + m, 2 * n + 2 * m) * (self.nx + 1)
         self.diag_r = np.arange(2 * n + 2 * m, self.nx) * (self.nx + 1)
+        # rows of the force bound, of its slack and of the load bound
+        self.force_rows = slice(n, n + m)
+        self.slack_rows = slice(n + m, n + 2 * m)
+        self.load_rows = slice(n + 2 * m, n + 2 * m + self.ng)
         self.impact_rows = slice(n + 2 * m + self.ng, n + 2 * m + self.ng + self.nr)
         self.impact_slack_rows = slice(n + 2 * m + self.ng + self.nr, rows)
-        r = np.arange(self.nr)
-        self.C[self.impact_rows.start + r, 2 * n + 2 * m + r] = -1.0
-        self.C[self.impact_slack_rows.start + r, 2 * n + 2 * m + r] = 1.0
-        self.l[self.impact_slack_rows] = 0.0
+        # flat index of A's compliance entries (row n + i, column 2 n + i)
+        self.compliance_at = (n + np.arange(m)) * self.nx + 2 * n + np.arange(m)
         self.Hflat = self.H.reshape(-1)  # a view: writes go into H
-
-    def reset(self):
-        self.H[:] = 0.0
-        self.g[:] = 0.0
-        self.A[:] = 0.0
-        self.b[:] = 0.0
+        self.Aflat = self.A.reshape(-1)
 
 
 # ------------------------------------------------------------------------------ pieces
-def add_tracking(P: _Problem, q_cmd, q_ref):
-    """Objective ||q_cmd + b - q_ref||^2: H_bb += 2 I, g_b += 2 (q_cmd - q_ref)."""
+# Each piece adds one term of the problem. Its ``*_structure`` part writes the entries that are
+# the same on every tick (once per problem shape), the piece itself those of the tick.
+def tracking_structure(P: _Problem):
+    """Objective ||q_cmd + b - q_ref||^2: H_bb += 2 I."""
     P.Hflat[P.diag_b] += 2.0
-    P.g[P.ib] += 2.0 * (q_cmd - q_ref)
 
 
-def add_smoothing(P: _Problem, eps):
-    """Objective eps ||b||^2 (the paper's eps ||q_cmd' - q_cmd||^2)."""
+def add_tracking(P: _Problem, q_cmd, q_ref):
+    """Objective ||q_cmd + b - q_ref||^2: g_b = 2 (q_cmd - q_ref)."""
+    P.g[P.ib] = 2.0 * (q_cmd - q_ref)
+
+
+def smoothing_structure(P: _Problem, eps):
+    """Objective eps ||b||^2 (the paper's eps ||q_cmd' - q_cmd||^2): H_bb += 2 eps I."""
     P.Hflat[P.diag_b] += 2.0 * eps
 
 
-def add_contact_dynamics(P: _Problem, Kq, q, q_cmd, contacts):
-    """Equalities. Impedance balance Kq (q' - q_cmd') - Ju^T f' = 0 in increments:
-    Kq a - Kq b - Ju^T d = -(Kq (q - q_cmd) - Ju^T f); contact dynamics C d + Ju a = 0."""
-    n, m = P.n, P.m
+def contact_dynamics_structure(P: _Problem, Kq):
+    """The impedance's blocks of the equalities, ``Kq a - Kq b``, and a tiny regularisation of
+    a and d (they are determined by the equalities; H stays strictly convex)."""
     Kd = np.diag(Kq)
-    P.A[:n, P.ia] = Kd
-    P.A[:n, P.ib] = -Kd
-    r0 = Kq * (q - q_cmd)
-    for i, c in enumerate(contacts):
-        P.A[:n, 2 * n + i] = -c.Ju
-        r0 = r0 - c.Ju * c.force
-        P.A[n + i, P.ia] = c.Ju
-        P.A[n + i, 2 * n + i] = c.compliance
-    P.b[:n] = -r0
-    # tiny regularisation: a and d are determined by the equalities, keep H strictly convex
+    P.A[:P.n, P.ia] = Kd
+    P.A[:P.n, P.ib] = -Kd
     P.Hflat[P.diag_a] += 1e-9
     P.Hflat[P.diag_d] += 1e-9
 
 
-def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_release, relaxed=False):
-    """Inequalities 0 <= f + d - s <= f_max and s >= 0; objective w_s ||s||^2 + w_1 1^T s.
+def add_contact_dynamics(P: _Problem, Kq, q, q_cmd, Ju, f, compliance):
+    """Equalities. Impedance balance Kq (q' - q_cmd') - Ju^T f' = 0 in increments:
+    Kq a - Kq b - Ju^T d = -(Kq (q - q_cmd) - Ju^T f); contact dynamics C d + Ju a = 0.
+    ``Ju``: m x n reduced Jacobians, ``f``: measured forces, ``compliance``: c_i."""
+    n = P.n
+    P.A[:n, P.id] = -Ju.T
+    P.A[n:, P.ia] = Ju
+    P.Aflat[P.compliance_at] = compliance
+    r0 = Kq * (q - q_cmd)
+    for Ju_i, f_i in zip(Ju, f.tolist()):  # in the contacts' order (the same sums every tick)
+        r0 = r0 - Ju_i * f_i
+    P.b[:n] = -r0
+
+
+def force_bound_structure(P: _Problem, w_slack, w_slack_linear):
+    """Rows ``d_i - s_i`` (force bound) and ``s_i`` (its slack); objective
+    w_s ||s||^2 + w_1 1^T s."""
+    n, m = P.n, P.m
+    i = np.arange(m)
+    P.C[P.force_rows.start + i, 2 * n + i] = 1.0
+    P.C[P.force_rows.start + i, 2 * n + m + i] = -1.0
+    P.C[P.slack_rows.start + i, 2 * n + m + i] = 1.0
+    P.l[P.slack_rows] = 0.0
+    P.Hflat[P.diag_s] += 2.0 * w_slack
+    P.g[P.is_] += w_slack_linear
+
+
+def add_force_bound(P: _Problem, f, bound, f_release, relaxed=False):
+    """Inequalities 0 <= f + d - s <= bound and 0 <= s <= max(0, f - bound) (``f``: measured
+    forces, ``bound``: each contact's bound).
 
     The lower bound f' >= 0 keeps the model from predicting a pulling contact (with several
     nearly parallel contact rows the split of the force would otherwise be arbitrary, and a
@@ -163,21 +190,9 @@ def add_force_bound(P: _Problem, contacts, f_max, w_slack, w_slack_linear, f_rel
 
     ``relaxed`` (the retry after an infeasible solve) drops both the lower bound ``f' >= 0`` and
     the cap; only the slack's cost then stands against pushing."""
-    n, m = P.n, P.m
-    for i, c in enumerate(contacts):
-        row = n + i
-        P.C[row, :] = 0.0
-        P.C[row, 2 * n + i] = 1.0
-        P.C[row, 2 * n + m + i] = -1.0
-        bound = f_max if c.f_max is None else min(f_max, c.f_max)
-        P.u[row] = bound - c.force
-        P.l[row] = -c.force if (c.force >= f_release and not relaxed) else -1e20
-        srow = n + m + i
-        P.C[srow, :] = 0.0
-        P.C[srow, 2 * n + m + i] = 1.0
-        P.l[srow], P.u[srow] = 0.0, (1e20 if relaxed else max(0.0, c.force - bound))
-    P.Hflat[P.diag_s] += 2.0 * w_slack
-    P.g[P.is_] += w_slack_linear
+    P.u[P.force_rows] = bound - f
+    P.l[P.force_rows] = -1e20 if relaxed else np.where(f >= f_release, -f, -1e20)
+    P.u[P.slack_rows] = 1e20 if relaxed else np.maximum(0.0, f - bound)
 
 
 def load_groups(contacts) -> list[list[int]]:
@@ -189,7 +204,7 @@ def load_groups(contacts) -> list[list[int]]:
     return [ix for ix in groups.values() if len(ix) > 1]
 
 
-def add_load_bound(P: _Problem, contacts, groups, f_max):
+def add_load_bound(P: _Problem, groups, f, bound):
     """Inequalities sum_{i in g} (f_i + d_i - s_i) <= max(F_g, sum_{i in g} f_i), one per band g
     that touches several links, with ``F_g`` the smallest bound of its contacts.
 
@@ -200,32 +215,41 @@ def add_load_bound(P: _Problem, contacts, groups, f_max):
     but not add to it (as the per-contact cap ``f' <= f``); the contacts' slacks, capped in the
     first solve and costed in the retry, are the rows' slack too."""
     n, m = P.n, P.m
+    forces, bounds = f.tolist(), bound.tolist()
     for k, ix in enumerate(groups):
-        row = n + 2 * m + k
+        row = P.load_rows.start + k
         P.C[row, :] = 0.0
-        total, bound = 0.0, f_max
+        P.C[row, [2 * n + i for i in ix]] = 1.0
+        P.C[row, [2 * n + m + i for i in ix]] = -1.0
+        total = 0.0
         for i in ix:
-            P.C[row, 2 * n + i] = 1.0
-            P.C[row, 2 * n + m + i] = -1.0
-            total += contacts[i].force
-            if contacts[i].f_max is not None:
-                bound = min(bound, contacts[i].f_max)
-        P.u[row] = max(0.0, bound - total)
+            total += forces[i]
+        P.u[row] = max(0.0, min(bounds[i] for i in ix) - total)
 
 
-def add_impact_bound(P: _Problem, G, h, Z, w_slack, w_slack_linear):
+def impact_bound_structure(P: _Problem, w_slack, w_slack_linear):
+    """The slack rho of the impact rows: ``-rho`` in each row, rows ``rho >= 0``; objective
+    w_s ||rho||^2 + w_1 1^T rho."""
+    r = np.arange(P.nr)
+    P.C[P.impact_rows.start + r, 2 * P.n + 2 * P.m + r] = -1.0
+    P.C[P.impact_slack_rows.start + r, 2 * P.n + 2 * P.m + r] = 1.0
+    P.l[P.impact_slack_rows] = 0.0
+    P.Hflat[P.diag_r] += 2.0 * w_slack
+    P.g[P.ir] += w_slack_linear
+
+
+def add_impact_bound(P: _Problem, G, h, Z):
     """Inequalities Z G a - rho <= Z h and rho >= 0 (``impact_bound``, (2): the approach speed
     of the robot's surface near the nominal cabinet, G a <= h in m/s, written as the impact
-    force Z G a in N); objective w_s ||rho||^2 + w_1 1^T rho: a speed above the bound costs as
-    the force ``rho`` an impact at that speed adds, priced as the force bound's slack. (With
-    the slack in m/s its weight w_s Z^2, about 1e8, made the problem so ill-conditioned that
-    proxsuite ran out of iterations where a band contact appeared: trial variant 37.)"""
+    force Z G a in N); objective w_s ||rho||^2 + w_1 1^T rho (``impact_bound_structure``): a
+    speed above the bound costs as the force ``rho`` an impact at that speed adds, priced as
+    the force bound's slack. (With the slack in m/s its weight w_s Z^2, about 1e8, made the
+    problem so ill-conditioned that proxsuite ran out of iterations where a band contact
+    appeared: trial variant 37.)"""
     if not P.nr:
         return
     P.C[P.impact_rows, P.ia] = Z * G
     P.u[P.impact_rows] = np.where(h >= NO_ROW, NO_ROW, Z * h)
-    P.Hflat[P.diag_r] += 2.0 * w_slack
-    P.g[P.ir] += w_slack_linear
 
 
 def command_box(q_cmd, dq_max_tick, q_min, q_max):
@@ -233,6 +257,13 @@ def command_box(q_cmd, dq_max_tick, q_min, q_max):
     lo = np.maximum(-dq_max_tick, q_min - q_cmd)
     hi = np.minimum(dq_max_tick, q_max - q_cmd)
     return lo, hi
+
+
+def _finite(x: np.ndarray) -> bool:
+    """Every entry finite (one reduction: a NaN or an infinity makes the sum of squares
+    non-finite; one that overflows, with entries above 1e150, counts as non-finite too, which
+    only holds the arm)."""
+    return math.isfinite(np.vdot(x, x))
 
 
 # ------------------------------------------------------------------------------ solver
@@ -264,6 +295,8 @@ class ContactAwareQP:
         self._problems: dict[tuple, _Problem] = {}
         self._solvers: dict[tuple, object] = {}
         self._warm: dict[tuple, bool] = {}
+        self._guess: dict[tuple, object] = {}     # each solver's initial-guess setting
+        self._budget_of: dict[tuple, bool] = {}   # and its budget (True: the retry's)
 
     def _new_solver(self, P):
         qp = proxsuite.proxqp.dense.QP(P.nx, P.A.shape[0], P.C.shape[0])
@@ -280,9 +313,35 @@ class ContactAwareQP:
 
     def _solver(self, shape, fresh=False):
         if shape not in self._solvers or fresh:
-            P = self._problems.get(shape) or _Problem(self.n, *shape)
+            P = self._problems.get(shape) or self._new_problem(shape)
             self._problems[shape], self._solvers[shape], self._warm[shape] = P, self._new_solver(P), False
+            self._guess[shape] = None
+            self._budget_of.pop(shape, None)
         return self._problems[shape], self._solvers[shape]
+
+    def _new_problem(self, shape) -> _Problem:
+        """A problem of this shape with every piece's constant entries written."""
+        P = _Problem(self.n, *shape)
+        tracking_structure(P)
+        smoothing_structure(P, self.eps)
+        contact_dynamics_structure(P, self.Kq)
+        force_bound_structure(P, self.w_slack, self.w_slack_linear)
+        impact_bound_structure(P, self.w_slack, self.w_slack_linear)
+        return P
+
+    def _set_guess(self, shape, qp, guess):
+        """proxsuite's initial guess, written only when it changes (a setting's write costs
+        microseconds through the binding)."""
+        if self._guess[shape] != guess:
+            qp.settings.initial_guess = guess
+            self._guess[shape] = guess
+
+    def _set_budget(self, shape, qp, relaxed: bool):
+        """The iteration budget of the first solve or of the relaxed retry, written only when it
+        changes."""
+        if self._budget_of.get(shape) != relaxed:
+            qp.settings.max_iter, qp.settings.max_iter_in = self.budget[relaxed]
+            self._budget_of[shape] = relaxed
 
     def hold(self, q_cmd, msg, t0, iterations=0) -> QPResult:
         """Fallback: the last command (clipped to the limits) with status 1. The controller core
@@ -291,20 +350,18 @@ class ContactAwareQP:
         q_hold = np.clip(np.nan_to_num(q_cmd, nan=0.0), self.q_min, self.q_max)
         return QPResult(q_hold, q_hold.copy(), np.zeros(0), 1, msg, time.perf_counter() - t0, 0.0, iterations)
 
-    def _assemble(self, P, q, q_cmd, q_ref, contacts, groups, f_max, relaxed, lo, hi, impact):
-        P.reset()
+    def _assemble(self, P, q, q_cmd, q_ref, Ju, f, compliance, bound, groups, relaxed, lo, hi, impact):
         add_tracking(P, q_cmd, q_ref)
-        add_smoothing(P, self.eps)
-        add_contact_dynamics(P, self.Kq, q, q_cmd, contacts)
-        add_force_bound(P, contacts, f_max, self.w_slack, self.w_slack_linear, self.f_release, relaxed)
-        add_load_bound(P, contacts, groups, f_max)
+        add_contact_dynamics(P, self.Kq, q, q_cmd, Ju, f, compliance)
+        add_force_bound(P, f, bound, self.f_release, relaxed)
+        add_load_bound(P, groups, f, bound)
         if impact is not None:
             # the relaxed retry (a contact model that cannot keep its forces under their caps)
             # releases the contacts without the impact rows: with them and a rigid contact
             # appearing while the command ran ahead of the arm, proxsuite did not converge in
             # 5000 iterations on a recorded tick of a trial (variant 13)
             G, h = (impact[0], impact[1]) if not relaxed else (np.zeros_like(impact[0]), np.full_like(impact[1], NO_ROW))
-            add_impact_bound(P, G, h, impact[2], self.w_slack, self.w_slack_linear)
+            add_impact_bound(P, G, h, impact[2])
         P.l[:self.n], P.u[:self.n] = lo, hi
 
     def solve(self, q, q_cmd, q_ref, contacts: list[ContactTerm], f_max: float, impact=None) -> QPResult:
@@ -321,23 +378,33 @@ class ContactAwareQP:
         and the wall time of assembly and solve (s). Any non-finite input holds."""
         t0 = time.perf_counter()
         q, q_cmd, q_ref = (np.asarray(v, float) for v in (q, q_cmd, q_ref))
-        if not (np.isfinite(q_cmd).all() and np.isfinite(q).all() and np.isfinite(q_ref).all()):
+        if not (_finite(q_cmd) and _finite(q) and _finite(q_ref)):
             return self.hold(q_cmd if np.isfinite(q_cmd).all() else q, "non-finite input", t0)
         if not math.isfinite(f_max) or f_max <= 0:
             return self.hold(q_cmd, "invalid force limit", t0)
-        for c in contacts:
-            if not (np.isfinite(c.Ju).all() and math.isfinite(c.force) and math.isfinite(c.compliance)
-                    and c.compliance >= 0):
+        m = len(contacts)
+        if m:
+            try:
+                Ju = np.array([c.Ju for c in contacts], float)
+                f = np.array([c.force for c in contacts], float)
+                compliance = np.array([c.compliance for c in contacts], float)
+            except (TypeError, ValueError) as e:
+                return self.hold(q_cmd, f"malformed contact data ({e})", t0)
+            if Ju.shape != (m, self.n) or f.shape != (m,) or compliance.shape != (m,):
+                return self.hold(q_cmd, f"contact Jacobians of shape {Ju.shape}, expected ({m}, {self.n})", t0)
+            if not (_finite(Ju) and _finite(f) and _finite(compliance)) or (compliance < 0).any():
                 return self.hold(q_cmd, "non-finite contact data", t0)
+        else:
+            Ju, f, compliance = np.zeros((0, self.n)), np.zeros(0), np.zeros(0)
+        bound = np.array([f_max if c.f_max is None else min(f_max, c.f_max) for c in contacts], float)
         lo, hi = command_box(q_cmd, self.dq_max_tick, self.q_min, self.q_max)
         if (lo > hi + 1e-12).any():
             return self.hold(q_cmd, "command outside the joint limits", t0)
-        m = len(contacts)
         groups = load_groups(contacts)
         if impact is not None:
             G, h = np.asarray(impact[0], float), np.asarray(impact[1], float)
             if G.ndim != 2 or G.shape[1] != self.n or h.shape != (G.shape[0],) or not (
-                    np.isfinite(G).all() and not np.isnan(h).any()):
+                    _finite(G) and not np.isnan(h).any()):
                 return self.hold(q_cmd, "invalid impact-bound rows", t0)
             impact = (G, h, float(impact[2]))
         shape = (m, len(groups), 0 if impact is None else impact[0].shape[0])
@@ -350,29 +417,30 @@ class ContactAwareQP:
         for relaxed in (False, True):
             if relaxed:
                 P, qp = self._solver(shape, fresh=True)  # a failed solver's state is not reused
-            qp.settings.max_iter, qp.settings.max_iter_in = self.budget[relaxed]
-            self._assemble(P, q, q_cmd, q_ref, contacts, groups, f_max, relaxed, lo, hi, impact)
+            self._set_budget(shape, qp, relaxed)
+            self._assemble(P, q, q_cmd, q_ref, Ju, f, compliance, bound, groups, relaxed, lo, hi, impact)
             if self._warm[shape] and not relaxed:
-                qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                self._set_guess(shape, qp, proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
                 qp.update(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
             else:
-                qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
+                self._set_guess(shape, qp, proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS)
                 qp.init(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
             qp.solve()
-            iters += qp.results.info.iter
-            x = qp.results.x
-            if qp.results.info.status == _SOLVED and np.isfinite(x).all():
+            results = qp.results
+            info = results.info
+            iters += info.iter
+            x = results.x
+            solved = info.status == _SOLVED and _finite(x)
+            if solved:
                 break
             self._warm[shape] = False
             if not m and impact is None:
                 break
-        else:
-            return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0, iters)
-        if qp.results.info.status != _SOLVED or not np.isfinite(x).all():
-            return self.hold(q_cmd, f"QP not solved ({qp.results.info.status.name})", t0, iters)
+        if not solved:
+            return self.hold(q_cmd, f"QP not solved ({info.status.name})", t0, iters)
         self._warm[shape] = True
         b = np.minimum(np.maximum(x[P.ib], lo), hi)  # remove solver-tolerance excursions
         q_next = q_cmd + b
-        f_pred = np.array([c.force for c in contacts]) + x[P.id]
+        f_pred = f + x[P.id]
         slack = float(x[P.is_].max()) if m else 0.0
         return QPResult(q_next, q + x[P.ia], f_pred, 0, "solved", time.perf_counter() - t0, slack, iters)

@@ -341,8 +341,11 @@ class ControllerCore:
         the robot cannot have moved along their normal). The model must be at q (``tick``
         updates it once a tick)."""
         terms = []
-        for c in contacts:
-            Ju = self.model.reduced_jacobian(c.link, c.position, c.normal)
+        if not contacts:
+            return terms
+        rows = self.model.reduced_jacobians([c.link for c in contacts], [c.position for c in contacts],
+                                            [c.normal for c in contacts])
+        for c, Ju in zip(contacts, rows):
             comp = compliance_of(stiff_end(c.stiffness, c.stiffness_variance, self.stiffness_confidence))
             f = float(c.force)
             if q_contacts is not None and comp > MIN_COMPLIANCE:

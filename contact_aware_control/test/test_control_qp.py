@@ -90,6 +90,25 @@ def test_non_finite_input_holds_the_last_command(bad):
     np.testing.assert_array_equal(r.q_cmd, q_cmd)
 
 
+@pytest.mark.parametrize("bad", ["short Jacobian", "ragged", "negative compliance"])
+def test_malformed_contact_data_holds_the_last_command(bad):
+    solver = qp()
+    q = ROBOT.home.copy()
+    q_cmd = q + 0.001
+    good = ContactTerm(_ju(), 3.0, 0.0)
+    if bad == "short Jacobian":
+        cs = [ContactTerm(_ju()[:5], 3.0, 0.0), ContactTerm(_ju()[:5], 1.0, 0.0)]
+    elif bad == "ragged":
+        cs = [good, ContactTerm(_ju()[:5], 1.0, 0.0)]
+    else:
+        cs = [good, ContactTerm(_ju(), 1.0, -1e-3)]
+    r = solver.solve(q, q_cmd, q + 0.05, cs, 10.0)
+    assert r.status == 1 and r.message
+    np.testing.assert_array_equal(r.q_cmd, q_cmd)
+    # and the solver still solves the next good tick
+    assert solver.solve(q, q_cmd, q + 0.05, [good], 10.0).status == 0
+
+
 @pytest.mark.parametrize("compliance", [1e-5, 1.0 / 300.0])
 def test_contact_above_the_bound_is_released_not_pushed(compliance):
     """A contact that appears at twice the bound while the reference pushes into it: the
