@@ -152,8 +152,9 @@ class ImpactBound:
         """``(G, h)`` (max_rows x n, max_rows): the rows ``G a <= h`` of (2) at the model's last
         update (``RobotModel.update``); unused rows are zero with the bound ``NO_ROW``.
 
-        The per-pair work is two coal distances; the rest is done for all pairs and rows at
-        once (the row of a point ``p`` of a link with origin ``o`` along ``n``:
+        The per-pair work is one coal distance (to the nominal box), and a second one (the
+        point nearest to the grown box) for the nearest pairs only, those whose rows fit; the
+        rest is done for all pairs and rows at once (the row of a point ``p`` of a link with origin ``o`` along ``n``:
         ``n^T J_p = n^T J_v + ((p - o) x n)^T J_w``, from ``v_p = v_o + w x (p - o)``)."""
         G = np.zeros((self.max_rows, self.n))
         h = self._no_rows.copy()
@@ -169,53 +170,62 @@ class ImpactBound:
         near_k, near_j = np.nonzero(gap - self.sphere_r[:, None] < self.zone)
         if not near_k.size:
             return G, h
-        # narrow phase: the nearest points to the nominal and to the grown box
+        # narrow phase: the nearest points to the nominal box of every pair, and their distance
+        # ``d`` to the grown box
         pin.updateGeometryPlacements(model, data, self.gm, self.gd)
         gm, gd, nominal, grown = self.gm, self.gd, self.pair_ids[0], self.pair_ids[1]
-        m = near_k.size
-        P, C, Pg = np.zeros((m, 3)), np.zeros((m, 3)), np.zeros((m, 3))  # a touching pair's stay 0: no garbage in delta
-        touching = np.zeros(m, bool)
-        for i, (k, j) in enumerate(zip(near_k.tolist(), near_j.tolist())):
+        pairs, P, C = [], [], []
+        for k, j in zip(near_k.tolist(), near_j.tolist()):
             res = pin.computeDistance(gm, gd, nominal[k][j])
             if res.min_distance <= 0.0:
-                touching[i] = True  # touching the nominal box: a contact, the force bound's
-                continue
-            P[i], C[i] = res.getNearestPoint1(), res.getNearestPoint2()
-            Pg[i] = pin.computeDistance(gm, gd, grown[k][j]).getNearestPoint1()
-        delta = (C - P) @ self.R                                           # cabinet frame
+                continue  # touching the nominal box: a contact, the force bound's
+            pairs.append((k, j))
+            P.append(res.getNearestPoint1())
+            C.append(res.getNearestPoint2())
+        if not pairs:
+            return G, h
+        P = np.array(P)
+        delta = (np.array(C) - P) @ self.R                                 # cabinet frame
         e = np.maximum(0.0, np.abs(delta) - self.infl)
         d = np.sqrt(np.einsum("ij,ij->i", e, e))
-        keep = np.nonzero(~touching & (d < self.zone))[0]
-        if not keep.size:
-            return G, h
-        keep = keep[np.argsort(d[keep], kind="stable")]                   # the nearest first
-        # one point where p and p_g are the same (a repeated row leaves the QP's multipliers
-        # undetermined, and proxsuite then ran out of iterations)
-        dp = Pg[keep] - P[keep]
-        two = np.einsum("ij,ij->i", dp, dp) >= 1e-6
-        outside = np.abs(delta[keep]) > 1e-6                              # the axes of each pair
-        n_axes = outside.sum(axis=1)
-        # the nearest pairs whose rows fit, up to the first that does not
-        fits = np.cumsum(n_axes * (1 + two)) <= self.max_rows
-        stop = keep.size if fits.all() else int(np.argmin(fits))
-        # the rows (pair, point, axis) in that order: the point nearest to the nominal box,
-        # then the one nearest to the grown box, each along the axes the pair is outside on
-        which = np.zeros((stop, 2, 3), bool)
-        which[:, 0] = outside[:stop]
-        which[:, 1] = outside[:stop] & two[:stop, None]
-        s, second, ax = np.nonzero(which)
-        r = s.size
+        keep = np.nonzero(d < self.zone)[0]
+        keep = keep[np.argsort(d[keep], kind="stable")].tolist()           # the nearest first
+        # the rows (pair, point, axis), the nearest pairs whose rows fit, up to the first that
+        # does not: the point nearest to the nominal box, then the one nearest to the grown box
+        # (computed only for those pairs), each along the axes the pair is outside on. One point
+        # where p and p_g are the same (a repeated row leaves the QP's multipliers undetermined,
+        # and proxsuite then ran out of iterations)
+        rows_of, used = [], 0   # (pair index, axis, axes of the pair)
+        points = []
+        dl, pl = delta.tolist(), P.tolist()
+        for i in keep:
+            axes = [ax for ax, v in enumerate(dl[i]) if abs(v) > 1e-6]
+            if not axes:
+                continue
+            k, j = pairs[i]
+            pg = pin.computeDistance(gm, gd, grown[k][j]).getNearestPoint1().tolist()
+            two = sum((a - b) ** 2 for a, b in zip(pg, pl[i])) >= 1e-6
+            used += len(axes) * (2 if two else 1)
+            if used > self.max_rows:
+                break
+            for pt in ((pl[i], pg) if two else (pl[i],)):
+                for ax in axes:
+                    rows_of.append((i, ax, len(axes)))
+                    points.append(pt)
+        r = len(rows_of)
         if not r:
             return G, h
-        i = keep[s]
-        pts = np.where(second[:, None], Pg[i], P[i])
+        i = np.array([x[0] for x in rows_of])
+        ax = np.array([x[1] for x in rows_of])
+        pts = np.array(points)
         N = self.R.T[ax] * np.sign(delta[i, ax])[:, None]                  # world
         # on an edge or a corner the real face's normal may be any direction in the span of
         # the axes: each gets 1/sqrt(len(axes)) of the speed, so |v| <= v_impact
-        share = 1.0 / np.sqrt(n_axes[s])
+        share = 1.0 / np.sqrt(np.array([x[2] for x in rows_of], float))
         h[:r] = share * (self.v_impact(f_bound) + d[i] / self.brake_time)
+        k_rows = np.array([pairs[x][0] for x in i.tolist()])   # each row's robot geometry
         # one world-aligned frame Jacobian per link
-        li = self.geom_link[near_k[i]]
+        li = self.geom_link[k_rows]
         Jf = np.zeros((len(self.link_names), 6, self.n))
         origin = np.zeros((len(self.link_names), 3))
         for l in set(li.tolist()):
@@ -226,7 +236,6 @@ class ImpactBound:
         W[:, 3:] = a[:, _YZX] * N[:, _ZXY] - a[:, _ZXY] * N[:, _YZX]
         G[:r] = self.inv_lag * np.einsum("ra,rab->rb", W, Jf[li])
         links, names = self.links, self.box_names
-        self.last = [(links[k], names[j], dist) for k, j, dist in
-                     zip(near_k[i].tolist(), near_j[i].tolist(), d[i].tolist())]
+        self.last = [(links[pairs[x][0]], names[pairs[x][1]], dist) for x, dist in zip(i.tolist(), d[i].tolist())]
         self.last_points, self.last_normals = pts, N
         return G, h
