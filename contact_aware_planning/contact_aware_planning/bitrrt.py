@@ -159,8 +159,13 @@ class ContactAwareBiTRRT(ob.Planner):
             state["n_front"] += 1
         return j, reached
 
-    def _connect(self, tree, q_target, state):
+    def _connect(self, tree, q_target, state, ptc=lambda: False):
+        """Extensions of ``tree`` toward q_target until it is reached (its index), an extension
+        fails or the termination condition ``ptc`` holds (None): a connection of many steps
+        takes tens of milliseconds, and the planner's time limit holds to one step."""
         for _ in range(self.p.connect_steps):
+            if ptc():
+                return None
             j, reached = self._extend(tree, q_target, state, frontier=False)
             if j is None:
                 return None
@@ -211,7 +216,7 @@ class ContactAwareBiTRRT(ob.Planner):
                 q_rand = self.rng.uniform(self.lo, self.hi)
             j, _ = self._extend(tree, q_rand, s_tree)
             if j is not None:
-                k = self._connect(other, tree.Q[j], s_other)
+                k = self._connect(other, tree.Q[j], s_other, ptc)
                 if k is not None:
                     a, b = (j, k) if forward else (k, j)
                     qs = ta.branch(a)[::-1] + tb.branch(b)[1:]

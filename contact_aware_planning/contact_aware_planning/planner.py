@@ -27,6 +27,10 @@ from .validity import MODES, StateEvaluator
 ANY = 255
 # the seed step between a mode's searches after a refused path
 RETRY_SEED_STRIDE = 7919
+# s of a mode's share kept for the timing of its checked path (``_plan_mode``): the search, the
+# shortcutting and the final check end this long before the share does; the timing's own
+# checks end at half of it, the rest of the path is then timed from the kinematics alone
+POST_RESERVE = 0.2
 SUCCESS, INVALID_GOAL, NO_IK, NO_PATH, TIMEOUT, CANCELED = 0, 1, 2, 3, 4, 5
 
 
@@ -59,6 +63,22 @@ class PlanResult:
     iterations: int = 0
     tree_size: int = 0
     refused_paths: int = 0                 # paths of the mode the final check refused first
+
+
+class _LastStates:
+    """``f(q)`` of the last two joint vectors asked (the timing asks each piece's end again as
+    the next piece's start)."""
+
+    def __init__(self, f):
+        self.f, self.kept = f, {}
+
+    def __call__(self, q):
+        key = np.asarray(q, float).tobytes()
+        if key not in self.kept:
+            if len(self.kept) >= 2:
+                self.kept.pop(next(iter(self.kept)))
+            self.kept[key] = self.f(q)
+        return self.kept[key]
 
 
 class ReachPlanner:
@@ -129,13 +149,13 @@ class ReachPlanner:
         Pb = self.pscene.surface_points(qb)
         return float(np.linalg.norm(Pb[near] - Pa[near], axis=1).max())
 
-    def transition_displacement(self, evaluate, qa, qb) -> float:
+    def transition_displacement(self, band_states, qa, qb) -> float:
         """Largest displacement from qa to qb of the surface points of the links that gain or
         lose a band between qa and qb in the band model (0 if no band's link set changes).
-        ``evaluate(q)`` is the planner's state evaluation (its band states)."""
-        ea, eb = evaluate(qa), evaluate(qb)
+        ``band_states(q)``: the band model's states at q (``StateEvaluator.band_states`` on the
+        plan's sides)."""
         changed = set()
-        for sa, sb in zip(ea.bands, eb.bands):
+        for sa, sb in zip(band_states(qa), band_states(qb)):
             changed |= set(sa.contact_links) ^ set(sb.contact_links)
         if not changed:
             return 0.0
@@ -144,6 +164,11 @@ class ReachPlanner:
         Pa = self.pscene.surface_points(qa)[pts]
         Pb = self.pscene.surface_points(qb)[pts]
         return float(np.linalg.norm(Pb - Pa, axis=1).max())
+
+    def surface_displacement(self, qa, qb) -> float:
+        """Largest displacement from qa to qb of any of the robot's surface points: the bound of
+        the two above, from the kinematics alone."""
+        return float(np.linalg.norm(self.pscene.surface_points(qb) - self.pscene.surface_points(qa), axis=1).max())
 
     # ------------------------------------------------------------------ goals
     def validate(self, q_start, req: PlanRequest) -> str:
@@ -358,16 +383,17 @@ class ReachPlanner:
         not end the mode: the search starts again, with the seed ``seed + RETRY_SEED_STRIDE * k``
         after k refused paths, while the mode's budget lasts. Returns a TIMEOUT PlanResult if
         no search found a path in time and none was refused, or if the budget ended before a
-        path found was checked (the limit holds up to the timing of a checked path, 0.2-0.3 s
-        ROS-free; the message tells the two apart); a NO_PATH PlanResult if every path found
+        path found was checked (the message tells the two apart); a NO_PATH PlanResult if every path found
         was refused, else the SUCCESS PlanResult."""
         si, checker, motion = band_aware_space_information(self.space, self.ev, sides, no_contact=mode == 0,
                                                            resolution=self.params.resolution)
-        # the search, the shortcutting and the final check stop at the end of the mode's
-        # budget; the timing and the stretch of the checked path follow. Keeping a share of the
-        # budget for the check cost more successes than the time it saved (README, "The planner
-        # node"), so a path found near the end may go unchecked and the mode then times out.
-        end = time.perf_counter() + time_budget
+        # the search, the shortcutting and the final check stop POST_RESERVE (at most a tenth of
+        # the budget) before the end of the mode's budget; the timing and the stretch of the
+        # checked path follow within it. Keeping a share of the budget for the check cost more
+        # successes than the time it saved (README, "The planner node"), so a path found near
+        # the end may go unchecked and the mode then times out.
+        mode_end = time.perf_counter() + time_budget
+        end = mode_end - min(POST_RESERVE, 0.1 * time_budget)
         refused = []
         while True:
             attempt_seed = seed + RETRY_SEED_STRIDE * len(refused)
@@ -404,9 +430,13 @@ class ReachPlanner:
         if np.any(self.impact_distance > 0):
             limits.append((self.near_displacement, self.v_impact))
         if self.v_transition > 0:
-            limits.append((lambda a, b: self.transition_displacement(checker.evaluation, a, b), self.v_transition))
+            bands = _LastStates(lambda q: self.ev.band_states(q, sides))
+            limits.append((lambda a, b: self.transition_displacement(bands, a, b), self.v_transition))
         if limits:
-            times, pos, vel = speed_limited_timing(times, pos, limits)
+            # past the mode's end the pieces are timed from the kinematics alone, as if every
+            # point could meet the cabinet or a band's transition (slower, never faster)
+            times, pos, vel = speed_limited_timing(times, pos, limits, deadline=0.5 * (end + mode_end),
+                                                   bound=self.surface_displacement)
         stretch, cost = 0.0, 0.0
         for a, b in zip(path[:-1], path[1:]):
             ea, eb = checker.evaluation(a), checker.evaluation(b)

@@ -12,6 +12,7 @@ that an impact there stays below f_max) and those of links that gain or lose a b
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -116,7 +117,7 @@ def transition_speed(f_max: float, band_stiffness: float, reaction_time=0.003, s
     return share * f_max / (4.0 * band_stiffness * reaction_time)
 
 
-def speed_limited_timing(times, path, limits, resolution=0.01):
+def speed_limited_timing(times, path, limits, resolution=0.01, deadline=None, bound=None):
     """Stretches the timing of a piecewise-linear path so that, for each ``(displacement, v)``
     of ``limits``, no robot point that ``displacement`` names moves faster than ``v`` (m/s).
 
@@ -124,14 +125,26 @@ def speed_limited_timing(times, path, limits, resolution=0.01):
     robot's surface points it concerns (0 when none). Each segment is checked in pieces of at
     most ``resolution`` rad, once for all limits; a segment that needs it is replaced by its
     pieces, each lasting at least the longest ``displacement / v``, so the slow-down is confined
-    to where it applies. Returns (times, positions, velocities) as ``time_parameterize`` does."""
+    to where it applies.
+
+    ``deadline`` (``time.perf_counter()`` s) and ``bound(qa, qb)``, the largest displacement of
+    any robot point (m, cheap: no band or collision model): the pieces checked after the
+    deadline are timed as if every point were named by every limit, ``bound / min(v)``. That is
+    slower than needed where no limit applies, never faster than allowed, and keeps the
+    planner's time limit (the band model of a transition costs a state evaluation per piece).
+    Returns (times, positions, velocities) as ``time_parameterize`` does."""
     path = [np.asarray(q, float) for q in path]
+    v_min = min((v for _, v in limits), default=math.inf)
     out_q, out_dt = [path[0]], []
     for k, (a, b) in enumerate(zip(path[:-1], path[1:])):
         dt = float(times[k + 1] - times[k])
         pieces = densify([a, b], resolution)
-        need = [max((disp(p, r) / v for disp, v in limits), default=0.0)
-                for p, r in zip(pieces[:-1], pieces[1:])]
+        need = []
+        for p, r in zip(pieces[:-1], pieces[1:]):
+            if bound is not None and deadline is not None and time.perf_counter() > deadline:
+                need.append(bound(p, r) / v_min)
+            else:
+                need.append(max((disp(p, r) / v for disp, v in limits), default=0.0))
         share = dt / (len(pieces) - 1)
         if max(need) <= share + 1e-12:
             out_q.append(b)

@@ -187,6 +187,33 @@ def test_impact_safe_timing_slows_only_points_that_may_touch_the_real_cabinet():
     assert np.all(np.abs(v) <= ROBOT.dq_max * 0.2 + 1e-9)
 
 
+def test_timing_past_its_deadline_is_from_the_kinematics_and_never_faster():
+    """The pieces the timing reaches after its deadline (a plan's time limit) are timed so that
+    no robot point moves faster than the slowest limit: never faster than the full timing."""
+    from pathlib import Path
+
+    from contact_aware_planning.postprocess import speed_limited_timing, time_parameterize
+
+    scene = load_scene(str(Path(__file__).resolve().parents[2] / "test" / "scenes" / "cabinet_low.yaml"))
+    pl = ReachPlanner(ROBOT, scene, impact_force=15.0)
+    a = ROBOT.home.copy()
+    b = a.copy()
+    b[1], b[3] = 0.3, -2.0
+    t0, p0, _ = time_parameterize([a, b], ROBOT.dq_max, 0.2)
+    limits = [(pl.near_displacement, pl.v_impact)]
+    t, p, _ = speed_limited_timing(t0, p0, limits)
+    tl, pl_, _ = speed_limited_timing(t0, p0, limits, deadline=0.0, bound=pl.surface_displacement)
+    assert len(pl_) == len(p)
+    np.testing.assert_allclose(pl_, p)
+    slower = 0
+    for k in range(len(p) - 1):
+        dt, dt_late = t[k + 1] - t[k], tl[k + 1] - tl[k]
+        assert dt_late >= dt * (1 - 1e-9)
+        assert pl.surface_displacement(pl_[k], pl_[k + 1]) <= pl.v_impact * dt_late * (1 + 1e-9)
+        slower += dt_late > dt * 1.01
+    assert slower > 0  # the pieces far from the cabinet are slowed too
+
+
 def test_band_link_transitions_are_slowed(planner):
     """Wherever the band model's set of touching links changes along the timed path, the links
     that gain or lose the band move no faster than ``v_transition`` (postprocess.transition_speed)."""
@@ -196,12 +223,12 @@ def test_band_link_transitions_are_slowed(planner):
     assert planner.v_transition == pytest.approx(transition_speed(10.0, k_band, 0.003))
     r = planner.plan(ROBOT.home, request(BELOW, 0, time_limit=60.0))
     assert r.code == SUCCESS, r.message
-    evaluate = lambda q: planner.ev.evaluate(q, r.sides)  # noqa: E731
+    bands = lambda q: planner.ev.band_states(q, r.sides)  # noqa: E731
     changes = 0
     for k in range(len(r.positions) - 1):
         a, b = r.positions[k], r.positions[k + 1]
         for p, q in zip(densify([a, b], 0.01)[:-1], densify([a, b], 0.01)[1:]):
-            d = planner.transition_displacement(evaluate, p, q)
+            d = planner.transition_displacement(bands, p, q)
             if d > 0:
                 changes += 1
                 # the piece's share of its segment's time
