@@ -383,19 +383,18 @@ class ContactAwareQP:
         if not math.isfinite(f_max) or f_max <= 0:
             return self.hold(q_cmd, "invalid force limit", t0)
         m = len(contacts)
-        if m:
-            try:
-                Ju = np.array([c.Ju for c in contacts], float)
-                f = np.array([c.force for c in contacts], float)
-                compliance = np.array([c.compliance for c in contacts], float)
-            except (TypeError, ValueError) as e:
-                return self.hold(q_cmd, f"malformed contact data ({e})", t0)
-            if Ju.shape != (m, self.n) or f.shape != (m,) or compliance.shape != (m,):
-                return self.hold(q_cmd, f"contact Jacobians of shape {Ju.shape}, expected ({m}, {self.n})", t0)
-            if not (_finite(Ju) and _finite(f) and _finite(compliance)) or (compliance < 0).any():
-                return self.hold(q_cmd, "non-finite contact data", t0)
-        else:
-            Ju, f, compliance = np.zeros((0, self.n)), np.zeros(0), np.zeros(0)
+        try:
+            forces = [float(c.force) for c in contacts]
+            compliances = [float(c.compliance) for c in contacts]
+            Ju = np.array([c.Ju for c in contacts], float) if m else np.zeros((0, self.n))
+        except (TypeError, ValueError) as e:
+            return self.hold(q_cmd, f"malformed contact data ({e})", t0)
+        if Ju.shape != (m, self.n):
+            return self.hold(q_cmd, f"contact Jacobians of shape {Ju.shape}, expected ({m}, {self.n})", t0)
+        if not (_finite(Ju) and math.isfinite(sum(forces)) and math.isfinite(sum(compliances))) or (
+                m and min(compliances) < 0):
+            return self.hold(q_cmd, "non-finite contact data", t0)
+        f, compliance = np.array(forces), np.array(compliances)
         bound = np.array([f_max if c.f_max is None else min(f_max, c.f_max) for c in contacts], float)
         lo, hi = command_box(q_cmd, self.dq_max_tick, self.q_min, self.q_max)
         if (lo > hi + 1e-12).any():
@@ -442,5 +441,5 @@ class ContactAwareQP:
         b = np.minimum(np.maximum(x[P.ib], lo), hi)  # remove solver-tolerance excursions
         q_next = q_cmd + b
         f_pred = f + x[P.id]
-        slack = float(x[P.is_].max()) if m else 0.0
+        slack = max(x[P.is_].tolist()) if m else 0.0
         return QPResult(q_next, q + x[P.ia], f_pred, 0, "solved", time.perf_counter() - t0, slack, iters)

@@ -1,6 +1,8 @@
 """Joint trajectories for the controller: validation (clear errors) and interpolation in time."""
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 
 
@@ -16,6 +18,7 @@ class JointTrajectory:
         self.times = np.asarray(times, float)
         self.positions = np.asarray(positions, float)
         self._t_first, self._t_last = float(self.times[0]), float(self.times[-1])
+        self._t = self.times.tolist()  # bisect on floats: a search per tick without numpy's call
 
     @property
     def duration(self) -> float:
@@ -23,10 +26,10 @@ class JointTrajectory:
 
     def __call__(self, t: float) -> np.ndarray:
         t = min(max(float(t), self._t_first), self._t_last)
-        i = int(np.searchsorted(self.times, t, side="right")) - 1
-        if i >= len(self.times) - 1:
+        i = bisect.bisect_right(self._t, t) - 1
+        if i >= len(self._t) - 1:
             return self.positions[-1].copy()
-        t0, t1 = self.times[i], self.times[i + 1]
+        t0, t1 = self._t[i], self._t[i + 1]
         a = (t - t0) / (t1 - t0)
         return (1 - a) * self.positions[i] + a * self.positions[i + 1]
 
