@@ -98,12 +98,14 @@ class RobotModel:
         m = len(links)
         if m == 0:
             return np.zeros((0, self.n))
-        W, Js = [], []
+        W, Js, frames = [], [], {}
         for link, p, n in zip(links, points, normals):
-            J, o = self.frame_jacobian(link)
+            if link not in frames:
+                J, o = self.frame_jacobian(link)
+                frames[link] = (J, o.tolist())
+            J, (ox, oy, oz) = frames[link]
             px, py, pz = _floats3(p)
             nx, ny, nz = _floats3(n)
-            ox, oy, oz = o.tolist()
             ax, ay, az = px - ox, py - oy, pz - oz
             W.append((nx, ny, nz, ay * nz - az * ny, az * nx - ax * nz, ax * ny - ay * nx))
             Js.append(J)
