@@ -383,8 +383,8 @@ class ReachPlanner:
         not end the mode: the search starts again, with the seed ``seed + RETRY_SEED_STRIDE * k``
         after k refused paths, while the mode's budget lasts. Returns a TIMEOUT PlanResult if
         no search found a path in time and none was refused, or if the budget ended before a
-        path found was checked (the message tells the two apart); a NO_PATH PlanResult if every path found
-        was refused, else the SUCCESS PlanResult."""
+        path found was checked (the message tells the two apart); a NO_PATH PlanResult if every
+        path found was refused, else the SUCCESS PlanResult."""
         si, checker, motion = band_aware_space_information(self.space, self.ev, sides, no_contact=mode == 0,
                                                            resolution=self.params.resolution)
         # the search, the shortcutting and the final check stop POST_RESERVE (at most a tenth of
@@ -433,8 +433,9 @@ class ReachPlanner:
             bands = _LastStates(lambda q: self.ev.band_states(q, sides))
             limits.append((lambda a, b: self.transition_displacement(bands, a, b), self.v_transition))
         if limits:
-            # past the mode's end the pieces are timed from the kinematics alone, as if every
-            # point could meet the cabinet or a band's transition (slower, never faster)
+            # halfway through the reserve the timing's checks end: the pieces left are timed from
+            # the kinematics alone, as if every point could meet the cabinet or a band's
+            # transition (slower, never faster)
             times, pos, vel = speed_limited_timing(times, pos, limits, deadline=0.5 * (end + mode_end),
                                                    bound=self.surface_displacement)
         stretch, cost = 0.0, 0.0
