@@ -27,8 +27,11 @@ stays feasible when a force already exceeds the limit, e.g. after an impact):
 
 ``C = diag(c_i)``, ``c_i = 1/Kc_i`` (0 = rigid, the start value for an unknown contact).
 Each piece below says what it adds: objective terms, equalities, inequalities or bounds on the
-command increment. :meth:`ContactAwareQP.solve` assembles them and solves, warm-started from the
-previous tick's solution when the number of contacts did not change.
+command increment. A piece's ``*_structure`` function writes its entries that are the same on
+every tick (once per problem shape: the Hessian, the impedance's ``Kq`` blocks, the slacks'
+rows), the piece itself those of the tick. :meth:`ContactAwareQP.solve` assembles them and
+solves, warm-started from the previous tick's solution when the problem's shape (contacts,
+load-bound rows, impact rows) did not change.
 """
 from __future__ import annotations
 
