@@ -87,8 +87,8 @@ class RobotModel:
         return point_jacobian_from(*self.frame_jacobian(link), point)
 
     def reduced_jacobian(self, link: str, point, normal) -> np.ndarray:
-        """Ju = n^T J(q, p): 1 x n row."""
-        return np.asarray(normal, float) @ self.point_jacobian(link, point)
+        """Ju = n^T J(q, p): 1 x n row (``reduced_jacobians`` of one contact)."""
+        return self.reduced_jacobians([link], [point], [normal])[0]
 
     def reduced_jacobians(self, links, points, normals) -> np.ndarray:
         """m x n rows ``Ju_i = n_i^T J(q, p_i)`` of m contacts at once (after update): with

@@ -1,4 +1,4 @@
-"""The arm's kinematics: the batched reduced Jacobians are the per-contact ones, and a point's
+"""The arm's kinematics: the batched reduced Jacobians are n^T of the point Jacobians, and a point's
 Jacobian gives its velocity."""
 import numpy as np
 import pinocchio as pin
@@ -21,7 +21,7 @@ def test_the_batched_reduced_jacobians_are_the_single_ones_and_give_the_normal_s
         N = rng.normal(size=(len(links), 3))
         N /= np.linalg.norm(N, axis=1, keepdims=True)
         rows = m.reduced_jacobians(links, list(P), list(N))
-        single = np.array([m.reduced_jacobian(link, p, n) for link, p, n in zip(links, P, N)])
+        single = np.array([n @ m.point_jacobian(link, p) for link, p, n in zip(links, P, N)])
         np.testing.assert_allclose(rows, single, rtol=0, atol=1e-12)
         # the row's meaning: the speed along n of the point moving with its link
         dq = rng.normal(size=ROBOT.n) * 1e-7

@@ -60,7 +60,6 @@ from contact_aware_common.robot_surface import collision_geometry
 
 from .control_qp import NO_ROW
 
-_YZX, _ZXY = [1, 2, 0], [2, 0, 1]  # a x b = a[YZX] b[ZXY] - a[ZXY] b[YZX]
 
 
 def _bounding_sphere(geom) -> tuple[np.ndarray, float]:
@@ -119,9 +118,6 @@ class ImpactBound:
         self.geom_joint = np.array([self.joints.index(gm.geometryObjects[i].parentJoint) for i in self.robot_geoms])
         self.sphere_c = np.array([np.append(gm.geometryObjects[i].placement.act(c), 1.0)  # homogeneous
                                   for i, (c, _) in zip(self.robot_geoms, spheres)])
-        # the links whose Jacobians make the rows, and each geometry's link in that list
-        self.link_names = sorted(set(self.links))
-        self.geom_link = np.array([self.link_names.index(name) for name in self.links])
         self.box_names = [b.name for b in scene.boxes]
         pos = np.array([b.pos for b in scene.boxes], float)
         half = np.array([b.size for b in scene.boxes], float) / 2
@@ -223,18 +219,10 @@ class ImpactBound:
         # the axes: each gets 1/sqrt(len(axes)) of the speed, so |v| <= v_impact
         share = 1.0 / np.sqrt(np.array([x[2] for x in rows_of], float))
         h[:r] = share * (self.v_impact(f_bound) + d[i] / self.brake_time)
-        k_rows = np.array([pairs[x][0] for x in i.tolist()])   # each row's robot geometry
-        # one world-aligned frame Jacobian per link
-        li = self.geom_link[k_rows]
-        Jf = np.zeros((len(self.link_names), 6, self.n))
-        origin = np.zeros((len(self.link_names), 3))
-        for l in set(li.tolist()):
-            Jf[l], origin[l] = self.model.frame_jacobian(self.link_names[l])
-        a = pts - origin[li]
-        W = np.empty((r, 6))  # (n, (p - o) x n): the wrench whose power is n^T v_p
-        W[:, :3] = N
-        W[:, 3:] = a[:, _YZX] * N[:, _ZXY] - a[:, _ZXY] * N[:, _YZX]
-        G[:r] = self.inv_lag * np.einsum("ra,rab->rb", W, Jf[li])
+        # the rows n^T J(q, p) of each point on its link (RobotModel.reduced_jacobians), read
+        # through the impedance's lag
+        link_of = [self.links[pairs[x][0]] for x in i.tolist()]
+        G[:r] = self.inv_lag * self.model.reduced_jacobians(link_of, pts, N)
         links, names = self.links, self.box_names
         self.last = [(links[pairs[x][0]], names[pairs[x][1]], dist) for x, dist in zip(i.tolist(), d[i].tolist())]
         self.last_points, self.last_normals = pts, N
