@@ -169,14 +169,14 @@ class BandModel:
         above = hs - np.interp(s, pp[:, 0], sign * pp[:, 1])
         return close, s, np.maximum(np.maximum(dist[within], 0.0), np.maximum(above, 0.0))
 
-    def clearance_within(self, mask, state: BandState, mode, *, upto) -> float:
-        """``clearance`` of the surface points selected by ``mask`` (boolean, over the points
-        ``state`` was evaluated on), from their distances to the plane that ``evaluate`` kept:
-        the same figure with one projection fewer."""
+    def clearance_within(self, indices, state: BandState, mode, *, upto) -> float:
+        """``clearance`` of the surface points ``indices`` (ascending, into the points ``state``
+        was evaluated on), from their distances to the plane that ``evaluate`` kept: the same
+        figure with one projection fewer."""
         if mode not in (ABOVE, BELOW) or state.surface is None:
             return float(upto)
         points, dist = state.surface
-        g = self._gaps_of(points, np.flatnonzero(mask & (dist < upto)), dist, state, mode)
+        g = self._gaps_of(points, indices[dist[indices] < upto], dist, state, mode)
         return float(upto) if g is None else float(min(upto, np.min(g[2])))
 
     def clearance(self, points, state: BandState, mode, *, robot_side=-1.0, upto=np.inf) -> float:

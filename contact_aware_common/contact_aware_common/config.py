@@ -221,8 +221,11 @@ class RobotConfig:
         return description_share(self.urdf_package) / self.urdf_path
 
     def within_limits(self, q, tol=0.0) -> bool:
+        """q (rad) inside [q_min - tol, q_max + tol] in every joint (False with a NaN)."""
         q = np.asarray(q, dtype=float)
-        return bool(np.all(q >= self.q_min - tol) and np.all(q <= self.q_max + tol))
+        if tol:
+            return bool(((q >= self.q_min - tol) & (q <= self.q_max + tol)).all())
+        return bool(((q >= self.q_min) & (q <= self.q_max)).all())
 
 
 def description_share(package: str) -> Path:

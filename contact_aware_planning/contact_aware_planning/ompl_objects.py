@@ -150,10 +150,11 @@ class BandAwareMotionValidator(ob.MotionValidator):
         step = float(np.linalg.norm(qb - qa))
         relink = any(set(sa.contact_links) != set(sb.contact_links) for sa, sb in zip(ea.bands, eb.bands))
         onset = onset or relink
-        dl = float(np.max(np.abs(eb.lengths - ea.lengths)))
+        dl = max(abs(sb.length - sa.length) for sa, sb in zip(ea.bands, eb.bands))
         ev = self.checker.ev
         Pa, Pb = ev.ps.surface_points(qa), ev.ps.surface_points(qb)  # cached: just evaluated
-        disp = float(np.max(np.linalg.norm(Pb - Pa, axis=1)))
+        D = Pb - Pa   # the largest point displacement: the root of the largest squared norm
+        disp = math.sqrt(float(np.max(np.add.reduce(D * D, axis=1))))
         reach = 2.0 * disp + ev.graze
         near = min(ea.restricted_clearance, eb.restricted_clearance) < reach or \
             (joins and min(self._join_clearance(qa, ea), self._join_clearance(qb, eb)) < reach)

@@ -12,7 +12,7 @@ the band deformation ``sum_b (L_b - |b1 - b0|)``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -30,13 +30,30 @@ class Evaluation:
     reason: str
     bands: list            # BandState per band
     cost: float            # total band deformation (m)
-    # m, how far the surface points of the links outside the allowed set are from touching a
-    # band (the motion validator bisects a motion where it is small; inf: not computed)
-    restricted_clearance: float = math.inf
+    # () -> the restricted clearance of a valid state, called on the first reading of
+    # ``restricted_clearance`` (about a third of the states a search evaluates never have it read:
+    # the random targets, and the states of a motion refused before its continuity is checked)
+    clearance_of: object = None
+    _clearance: float | None = field(default=None, init=False, repr=False)
+    _lengths: np.ndarray | None = field(default=None, init=False, repr=False)
+
+    @property
+    def restricted_clearance(self) -> float:
+        """m, how far the surface points of the links outside the allowed set are from touching
+        a band (the motion validator bisects a motion where it is small); inf without a
+        ``clearance_of``. Computed once, when first read."""
+        if self._clearance is None:
+            self._clearance = float(self.clearance_of()) if self.clearance_of is not None else math.inf
+            self.clearance_of = None
+        return self._clearance
 
     @property
     def lengths(self) -> np.ndarray:
-        return np.array([b.length for b in self.bands])
+        """The band lengths L_b (m), one array (read-only) per evaluation."""
+        if self._lengths is None:
+            self._lengths = np.array([b.length for b in self.bands])
+            self._lengths.flags.writeable = False
+        return self._lengths
 
     @property
     def max_stretch(self) -> float:
@@ -84,8 +101,6 @@ class StateEvaluator:
         self.clearance_horizon = 0.05
         self.restricted_points = np.flatnonzero(~np.isin(np.array(self.ps.link_names)[self.ps.point_link],
                                                          list(self.allowed)))
-        self._restricted_mask = np.zeros(len(self.ps.point_link), bool)
-        self._restricted_mask[self.restricted_points] = True
         self.evaluations = 0
         self.collision_checks = 0
 
@@ -137,12 +152,12 @@ class StateEvaluator:
                 return Evaluation(False, f"{b.name} presses the robot with {st.load:.1f} N, above the "
                                   f"band force limit {self.band_force_limit:.1f} N", states, np.inf)
         return Evaluation(True, "", states, float(sum(st.deformation_length for st in states)),
-                          self.restricted_clearance(q, states, sides))
+                          lambda: self.restricted_clearance(q, states, sides))
 
     def restricted_clearance(self, q, states, sides) -> float:
         """m, how far the surface points of the links outside the allowed set are from touching a
         band at q (``BandModel.clearance``), at most ``clearance_horizon``."""
         if not self.restricted_points.size or not states:
             return math.inf
-        return min(bm.clearance_within(self._restricted_mask, st, side, upto=self.clearance_horizon)
+        return min(bm.clearance_within(self.restricted_points, st, side, upto=self.clearance_horizon)
                    for bm, st, side in zip(self.bands, states, sides))

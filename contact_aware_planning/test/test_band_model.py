@@ -230,7 +230,7 @@ def test_the_kept_distances_give_the_clearance_of_the_points_themselves():
             np.testing.assert_allclose(P[first], ps.data.geom_xpos[g] + ps._pt_local[first] @ xmat.T, atol=1e-12)
             states = ev.band_states(q, sides)
             for bm, st, side, rs in zip(ev.bands, states, sides, ev.robot_side):
-                a = bm.clearance_within(ev._restricted_mask, st, side, upto=ev.clearance_horizon)
+                a = bm.clearance_within(ev.restricted_points, st, side, upto=ev.clearance_horizon)
                 b = bm.clearance(P[ev.restricted_points], st, side, robot_side=rs, upto=ev.clearance_horizon)
                 assert a == pytest.approx(b, abs=1e-12)
                 near += a < ev.clearance_horizon
