@@ -13,7 +13,8 @@ uses the band deformation as the state cost: moves that lower it are always acce
 moves with probability exp(-dc / (K T)); the temperature T rises after ``n_fail`` rejections and
 falls after each accepted uphill move. Frontier control limits the share of refinement nodes
 (new nodes closer than the step to their parent). The two trees (start, goal) grow alternately
-and are connected greedily; the connection obeys the same tests. Deterministic for a seed.
+and are connected greedily; the connection obeys the same tests. Deterministic for a seed, up to
+rounding (README, "The planner": results of two processes can differ in the last bits).
 """
 from __future__ import annotations
 

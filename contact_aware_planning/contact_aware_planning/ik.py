@@ -2,7 +2,8 @@
 
 Damped least squares on the 6-D pose error (``log6`` of the frame error, in the local frame),
 joint limits enforced by clipping, restarted from seeds (the given one, then random ones from
-a seeded generator) until a solution within tolerance is found. Deterministic for a seed.
+a seeded generator) until a solution within tolerance is found. Deterministic for a seed, up to
+rounding.
 """
 from __future__ import annotations
 

@@ -87,12 +87,24 @@ class BandAwareValidityChecker(ob.StateValidityChecker):
         self._cache.clear()
 
 
+class DeadlinePassed(Exception):
+    """A motion check stopped at the validator's ``deadline``: its verdict is unknown."""
+
+
 class BandAwareMotionValidator(ob.MotionValidator):
     def __init__(self, si, checker: BandAwareValidityChecker, resolution: float):
         super().__init__(si)
         self.checker, self.resolution = checker, float(resolution)
         self.n = si.getStateDimension()
         self._joins: dict[bytes, float] = {}  # BandModel.join_clearance per state (final-path check)
+        # ``time.perf_counter`` time after which ``check`` raises DeadlinePassed before its next
+        # state evaluation (None: never). The planner sets it for its shortcutting and final
+        # check: one motion of a final check took 0.8 s, past the end of a mode's share
+        self.deadline: float | None = None
+
+    def _in_time(self):
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise DeadlinePassed
 
     def check(self, q1, q2, joins: bool = False) -> tuple[bool, float]:
         """(valid, the largest state cost along the motion from q1 to q2, rad); ``joins``: also
@@ -110,6 +122,7 @@ class BandAwareMotionValidator(ob.MotionValidator):
         order = list(_coarse_to_fine(k))
         evals = [self.checker.evaluation(q1)] + [None] * k
         for i in order:
+            self._in_time()
             evals[i] = self.checker.evaluation(qs[i])
             if not evals[i].valid:
                 return False, math.inf
@@ -165,6 +178,7 @@ class BandAwareMotionValidator(ob.MotionValidator):
         if step < 1e-3 or depth > 12:
             return dl <= 2.0 * disp + (JOIN_JUMP if joins else ONSET_JUMP if onset else 1e-4)
         qm = 0.5 * (qa + qb)
+        self._in_time()
         em = self.checker.evaluation(qm)
         return em.valid and self._continuous(qa, ea, qm, em, depth + 1, onset, joins) and \
             self._continuous(qm, em, qb, eb, depth + 1, onset, joins)
@@ -186,15 +200,19 @@ class BandAwareMotionValidator(ob.MotionValidator):
         checked with ``joins`` (``_continuous``), -1 if none is: the planner's check of its
         final path. The search's motions are checked without it (its cost there, README "Known
         weaknesses"); one path's motions cost 0.5-2 s (ROS-free, trials variants), so the check
-        stops at ``deadline`` (``time.perf_counter`` time) and returns None if a motion is
-        left unchecked then: a path not checked within the planner's time limit is no plan
-        (mode ANY ran 3.5 s past its 30 s limit on this check in a trial)."""
-        for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
-            if deadline is not None and time.perf_counter() > deadline:
-                return None
-            if not self.check(a, b, joins=True)[0]:
-                return i
-        return -1
+        stops at ``deadline`` (``time.perf_counter`` time), within a motion too, and returns
+        None if a motion is left unchecked then: a path not checked within the planner's time
+        limit is no plan (mode ANY ran 3.5 s past its 30 s limit on this check in a trial)."""
+        previous, self.deadline = self.deadline, deadline
+        try:
+            for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
+                if not self.check(a, b, joins=True)[0]:
+                    return i
+            return -1
+        except DeadlinePassed:
+            return None
+        finally:
+            self.deadline = previous
 
     def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 - OMPL's name
         return self.check(state_vector(s1, self.n), state_vector(s2, self.n))[0]

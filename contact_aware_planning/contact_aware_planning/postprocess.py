@@ -33,15 +33,22 @@ def max_cost(qs, cost):
 def shortcut(path, motion_valid, cost, rng, iterations=60, deadline=None):
     """``motion_valid(a, b) -> (ok, worst cost)``; ``cost(q)``: band deformation of a state.
     Stops after ``iterations`` tries, or at ``deadline`` (``time.perf_counter()`` s): every
-    intermediate path is valid, so stopping early only shortens less."""
+    intermediate path is valid, so stopping early only shortens less. A motion tried before
+    is not checked again: on the few states of a search's path the random pairs repeat (a
+    third to a half of the tries in the planner benchmark), and a check is a function of its
+    two states."""
     path = [np.asarray(q, float) for q in path]
+    checked: dict[tuple[bytes, bytes], tuple] = {}
     for _ in range(iterations):
         if len(path) < 3 or (deadline is not None and time.perf_counter() > deadline):
             break
         i, j = sorted(rng.choice(len(path), 2, replace=False))
         if j - i < 2:
             continue
-        ok, worst = motion_valid(path[i], path[j])
+        key = (path[i].tobytes(), path[j].tobytes())
+        if key not in checked:
+            checked[key] = motion_valid(path[i], path[j])
+        ok, worst = checked[key]
         if not ok:
             continue
         orig = max(max_cost(densify(path[k:k + 2], 0.04), cost) for k in range(i, j))

@@ -1,5 +1,7 @@
 """Contact-aware reach planning in the stowing scene (ROS-free): success in both modes, valid
 paths, goal optimisation, error codes, cancel, determinism."""
+import math
+
 import numpy as np
 import pytest
 
@@ -334,6 +336,16 @@ def test_the_final_path_check_sees_a_far_link_join_the_band_between_checked_stat
     import time
     assert motion.first_invalid_motion([a, a + 0.01 * (b - a)], deadline=time.perf_counter() - 1.0) is None
     assert motion.first_invalid_motion([a, b], deadline=time.perf_counter() + 60.0) == 0
+    # the deadline holds within a motion: the refused motion's check (tens of state evaluations
+    # on fresh caches, its 1 mrad bisection) stops at a deadline 1 ms away, with no verdict
+    _, _, fresh = band_aware_space_information(planner.space, planner.ev, sides, no_contact=False,
+                                               resolution=planner.params.resolution)
+    n0 = planner.ev.evaluations
+    assert fresh.first_invalid_motion([a, b], deadline=time.perf_counter() + 1e-3) is None
+    n1 = planner.ev.evaluations
+    assert fresh.deadline is None
+    assert fresh.first_invalid_motion([a, b]) == 0
+    assert n1 - n0 < 0.5 * (planner.ev.evaluations - n0)
 
 
 
@@ -394,6 +406,16 @@ def test_shortcutting_shortens_a_detour_and_stops_at_its_deadline():
     late = shortcut(path, always, flat, np.random.default_rng(0), iterations=50,
                     deadline=time.perf_counter() - 1.0)
     assert len(late) == len(path)
+    # a motion refused once is not checked again: of the 50 random pairs of these 4 states,
+    # the three pairs that skip a state are each checked at most once
+    calls = []
+
+    def never(a, b):
+        calls.append((a.tobytes(), b.tobytes()))
+        return False, math.inf
+    kept = shortcut(path, never, flat, np.random.default_rng(0), iterations=50)
+    assert [q.tolist() for q in kept] == [q.tolist() for q in path]
+    assert 0 < len(calls) == len(set(calls)) <= 3
 
 
 def test_the_grown_cabinet_meets_what_lies_within_the_uncertainty_of_a_box():
