@@ -223,9 +223,7 @@ class RobotConfig:
     def within_limits(self, q, tol=0.0) -> bool:
         """q (rad) inside [q_min - tol, q_max + tol] in every joint (False with a NaN)."""
         q = np.asarray(q, dtype=float)
-        if tol:
-            return bool(((q >= self.q_min - tol) & (q <= self.q_max + tol)).all())
-        return bool(((q >= self.q_min) & (q <= self.q_max)).all())
+        return bool(((q >= self.q_min - tol) & (q <= self.q_max + tol)).all())
 
 
 def description_share(package: str) -> Path:

@@ -98,8 +98,9 @@ class BandAwareMotionValidator(ob.MotionValidator):
         self.n = si.getStateDimension()
         self._joins: dict[bytes, float] = {}  # BandModel.join_clearance per state (final-path check)
         # ``time.perf_counter`` time after which ``check`` raises DeadlinePassed before its next
-        # state evaluation (None: never). The planner sets it for its shortcutting and final
-        # check: one motion of a final check took 0.8 s, past the end of a mode's share
+        # state evaluation (None: never); ``check_within`` sets it for one check (the planner's
+        # shortcutting and final check: one motion of a final check took 0.8 s, past the end
+        # of a mode's share)
         self.deadline: float | None = None
 
     def _in_time(self):
@@ -203,12 +204,20 @@ class BandAwareMotionValidator(ob.MotionValidator):
         stops at ``deadline`` (``time.perf_counter`` time), within a motion too, and returns
         None if a motion is left unchecked then: a path not checked within the planner's time
         limit is no plan (mode ANY ran 3.5 s past its 30 s limit on this check in a trial)."""
+        for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
+            verdict = self.check_within(a, b, deadline, joins=True)
+            if verdict is None:
+                return None
+            if not verdict[0]:
+                return i
+        return -1
+
+    def check_within(self, q1, q2, deadline: float | None, joins: bool = False):
+        """``check(q1, q2, joins)`` stopped at ``deadline`` (``time.perf_counter`` time, None:
+        never) before its next state evaluation: None if it did not finish by then."""
         previous, self.deadline = self.deadline, deadline
         try:
-            for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
-                if not self.check(a, b, joins=True)[0]:
-                    return i
-            return -1
+            return self.check(q1, q2, joins)
         except DeadlinePassed:
             return None
         finally:

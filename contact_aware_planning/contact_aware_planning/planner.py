@@ -16,7 +16,7 @@ from contact_aware_common.config import RobotConfig, SceneConfig
 
 from .bitrrt import BiTRRTParams, ContactAwareBiTRRT, state_distance
 from .goal_optimization import optimize_goal
-from .ompl_objects import BandDeformationObjective, DeadlinePassed, band_aware_space_information
+from .ompl_objects import BandDeformationObjective, band_aware_space_information
 from .ik import IKSolver, pose_se3
 from .planning_scene import PlanningScene
 from .postprocess import (densify, impact_speed, shortcut, speed_limited_timing, time_parameterize,
@@ -79,18 +79,6 @@ class _LastStates:
                 self.kept.pop(next(iter(self.kept)))
             self.kept[key] = self.f(q)
         return self.kept[key]
-
-
-def _checked_until(motion, end, qa, qb):
-    """``motion.check(qa, qb)``, refused when it would run past ``end`` (``time.perf_counter``
-    time): a shortcut whose check is unfinished is not taken."""
-    motion.deadline = end
-    try:
-        return motion.check(qa, qb)
-    except DeadlinePassed:
-        return False, math.inf
-    finally:
-        motion.deadline = None
 
 
 class ReachPlanner:
@@ -414,7 +402,8 @@ class ReachPlanner:
             if found is None:
                 break
             rng = np.random.default_rng(attempt_seed + 1)
-            path = shortcut(found, lambda a, b: _checked_until(motion, end, a, b),
+            # a shortcut whose check is unfinished at the end of the share is not taken
+            path = shortcut(found, lambda a, b: motion.check_within(a, b, end) or (False, math.inf),
                             lambda q: checker.evaluation(q).cost, rng, deadline=end)
             # the final path, checked also where a point far out of a band's plane may join it
             # (the search's gap); the search's own path if the shortcut one fails. The check
