@@ -203,6 +203,7 @@ def test_report_of_a_file_that_is_no_bag_is_a_clear_error(tmp_path):
     (["--scene", "no_such_scene"], "no scene file 'no_such_scene'"),
     (["--force-limit", "nan"], "--force-limit must be a positive number"),
     (["--velocity-scale", "3"], "--velocity-scale must be at most 1"),
+    (["--stiffness-confidence", "-1"], "--stiffness-confidence must be a finite number >= 0"),
 ])
 def test_demo_rejects_bad_arguments_before_starting_anything(tmp_path, args, message):
     tag = uuid.uuid4().hex

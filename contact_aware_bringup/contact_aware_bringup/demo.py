@@ -213,10 +213,11 @@ def start_processes(a, scene, run_dir):
                              log_path=run_dir / "planner.log", params_file=a.params_path))
     frames = ({"frames_dir": str(run_dir / "report" / "frames"), "frame_period": a.frame_period}
               if a.frame_period > 0 else {})
+    cp = {name: value for name, value in (("impact_distance", impact_distance),
+                                          ("stiffness_confidence", a.stiffness_confidence)) if value is not None}
     procs += start_stack(a.scene_option, mode=a.mode, law=a.law_option, force_limit=a.force_limit_option,
                          log_dir=run_dir, sim_params=frames, params_file=a.params_path, sensing=a.sensing,
-                         container=a.container,
-                         controller_params=None if impact_distance is None else {"impact_distance": impact_distance})
+                         container=a.container, controller_params=cp or None)
     return procs
 
 
@@ -373,6 +374,9 @@ def main(argv=None):
                     help="cabinet pose uncertainty in x and y, m: robot points that may touch the real cabinet "
                          "move at the impact-safe speed for f_max (0: off)")
     ap.add_argument("--velocity-scale", type=float, default=None, help="fraction of the joint velocity limits")
+    ap.add_argument("--stiffness-confidence", type=float, default=None,
+                    help="z of the stiff end K + z sd(K) with which the QP bounds a contact's force (0: the "
+                         "estimate itself); default: the parameters file's")
     ap.add_argument("--law", default=None, choices=["qp", "plain", "nullspace"],
                     help="control law (plain: joint impedance tracking, the baseline)")
     ap.add_argument("--frame-period", type=float, default=1.0,
@@ -389,6 +393,8 @@ def main(argv=None):
         ap.error(f"--frame-period must be >= 0, got {a.frame_period}")
     if a.collision_margin is not None and not (0.0 <= a.collision_margin < 0.2):
         ap.error(f"--collision-margin must be in [0, 0.2) m, got {a.collision_margin}")
+    if a.stiffness_confidence is not None and not (a.stiffness_confidence >= 0 and math.isfinite(a.stiffness_confidence)):
+        ap.error(f"--stiffness-confidence must be a finite number >= 0, got {a.stiffness_confidence}")
     if a.velocity_scale is not None and a.velocity_scale > 1.0:
         ap.error(f"--velocity-scale must be at most 1 (the joint velocity limits), got {a.velocity_scale}")
     if a.run_dir and holds_bag(a.run_dir):  # the recorder would refuse it after every node started

@@ -2,6 +2,7 @@
 
     python -m contact_aware_bringup.trials [--n 50] [--seed 1] [--law qp|plain|both]
         [--out runs/trials-<date-time>] [--only 0,3,7] [--timeout 420] [--sensing skin|torque]
+        [--stiffness-confidence Z]
 
 Samples ``n`` variants of the stowing scene with ``--seed`` (the same seed gives the same
 variants) and runs each through the same pipeline as the demo (``contact_aware_bringup.demo``:
@@ -356,7 +357,8 @@ def _fmt(x) -> str:
 def write_outputs(rows, out: Path, args) -> dict:
     laws = sorted({r["law"] for r in rows})
     tot = {law: totals([r for r in rows if r["law"] == law]) for law in laws}
-    doc = {"seed": args.seed, "n": args.n, "ranges": RANGES, "totals": tot, "runs": rows}
+    doc = {"seed": args.seed, "n": args.n, "ranges": RANGES,
+           "stiffness_confidence": getattr(args, "stiffness_confidence", None), "totals": tot, "runs": rows}
     (out / "trials.json").write_text(json.dumps(doc, indent=1, default=float))
     with open(out / "trials.csv", "w", newline="") as f:
         w = csv.writer(f)
@@ -435,6 +437,9 @@ def main(argv=None):
     ap.add_argument("--sensing", default="skin", choices=["skin", "torque"],
                     help="skin: the simulator's contacts as a perfect tactile skin; torque: the contact localiser "
                          "(no ground truth in the loop; the localiser's figures are added per run)")
+    ap.add_argument("--stiffness-confidence", type=float, default=None,
+                    help="the demo's: z of the stiff end K + z sd(K) with which the QP bounds a contact's force "
+                         "(0: the estimate itself); default: the parameters file's")
     ap.add_argument("--ranges", action="store_true", help="print the sampling ranges and exit")
     a = ap.parse_args(argv)
     if a.ranges:
@@ -442,6 +447,9 @@ def main(argv=None):
         return 0
     if a.n < 1:
         ap.error("--n must be >= 1")
+    if a.stiffness_confidence is not None and not (a.stiffness_confidence >= 0 and math.isfinite(a.stiffness_confidence)):
+        ap.error(f"--stiffness-confidence must be a finite number >= 0, got {a.stiffness_confidence}")
+    demo_args = () if a.stiffness_confidence is None else ("--stiffness-confidence", str(a.stiffness_confidence))
     try:
         only = {int(x) for x in a.only.split(",") if x.strip()}
     except ValueError:
@@ -469,7 +477,9 @@ def main(argv=None):
                  + (f" and {len(taken) - 5} more" if len(taken) > 5 else "") + ": choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     print(f"[trials] {len(variants)} variants of scene {base_scene.name} (seed {a.seed}), law {', '.join(laws)}, "
-          f"sensing {a.sensing}; "
+          f"sensing {a.sensing}"
+          + ("" if a.stiffness_confidence is None else f", stiffness confidence z = {a.stiffness_confidence:g}")
+          + "; "
           f"output {out}", flush=True)
     rows = []
     t0 = time.monotonic()
@@ -477,7 +487,7 @@ def main(argv=None):
         for v in variants:
             for law in laws:
                 print(f"[trials] {v.index:3d} {law}: {v.label()}", flush=True)
-                r = run_variant(v, base, out, law, a.timeout, sensing=a.sensing)
+                r = run_variant(v, base, out, law, a.timeout, demo_args, sensing=a.sensing)
                 rows.append(r)
                 print("[trials] " + _row_line(r), flush=True)
                 if r["verdict"]["reasons"]:

@@ -131,6 +131,7 @@ class ControllerNode(Node):
         ib = self.core.impact_bound
         self.get_logger().info(
             f"contact-aware controller ({law}) for {self.robot.name}, force limit {self.f_max} N, "
+            + (f"stiffness at K + {float(gp('stiffness_confidence')):g} sd(K), " if law == "qp" else "")
             + (f"impact bound near the cabinet of scene '{gp('scene')}' ({len(ib.box_names)} boxes, "
                f"uncertainty {ib.infl.tolist()} m, {1000 * ib.v_impact(self.f_max):.0f} mm/s at f_max)"
                if ib is not None else "no impact bound"))
