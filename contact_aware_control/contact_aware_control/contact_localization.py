@@ -54,6 +54,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 from scipy.optimize import nnls
 
 from contact_aware_common.band_model import ABOVE, BELOW, BandModel
@@ -63,6 +64,7 @@ from contact_aware_common.robot_surface import RobotSurface
 
 
 UNDECIDED = -1  # a band the robot is through, whose side the torques have not told yet
+SUPPORT_TOLERANCE = 1e-9  # N: a column whose force would come out below this is not missing
 
 
 @dataclass
@@ -73,6 +75,26 @@ class Candidate:
     normal: np.ndarray   # unit, world: the direction of the force on the robot
     side: int = 0        # band candidates: the band model's side (ABOVE or BELOW)
     directions: np.ndarray | None = None  # the cone around the normal (``_cone``), set at refresh
+
+
+@dataclass(frozen=True)
+class _Stacked:
+    """A candidate set as arrays (``ContactLocalizer._stacked``): its links, their frames, each
+    candidate's link index, link-frame point, object and whether it is ``unlikely`` (a link
+    outside ``band_contact_links`` on a band, step 3); the cone directions of all candidates
+    stacked, the candidate of each direction, and each candidate's first direction (``bounds``)."""
+    candidates: list
+    links: list
+    frames: list
+    link_of: np.ndarray
+    local: np.ndarray
+    directions: np.ndarray
+    row_of: np.ndarray
+    bounds: np.ndarray
+    objects: list
+    unlikely: list
+    candidate_keys: list  # (link, object, side) of each candidate: the same across refreshes
+    column_keys: list     # (link, object, side, direction) of each column
 
 
 @dataclass
@@ -113,6 +135,9 @@ class ContactLocalizer:
         self.force_threshold = float(force_threshold)
         self.detection_torque = float(detection_torque)
         self.rho = float(regularization)
+        if not self.rho > 0:
+            raise ValueError(f"regularization must be > 0, got {regularization}")
+        self._rho_eye = self.rho * np.eye(robot.n)
         self.cone_angle = float(cone_angle)
         self.prune_torque = float(prune_torque)
         self.band_links = set(robot.band_contact_links)
@@ -131,6 +156,8 @@ class ContactLocalizer:
         self.bias = np.zeros(robot.n)
         self._tare_sum, self._tare_count = np.zeros(robot.n), 0
         self.candidates: list[Candidate] = []
+        self._stack: _Stacked | None = None
+        self._support: dict = {}  # NNLS problem -> the column keys of its last solution's support
         self._states = 0
         self.refreshes = 0
         self.residual_norm = 0.0
@@ -271,39 +298,94 @@ class ContactLocalizer:
         self.residual_norm = float(np.linalg.norm(r))
         if not self.tared or not cands or self.residual_norm < self.detection_torque:
             return []
-        pts = [self.surface.to_world(c.link, c.local) for c in cands]
-        cols = [c.directions @ self.model.point_jacobian(c.link, p) for c, p in zip(cands, pts)]
-        A = np.vstack(cols).T                                                 # n x (5 m)
-        unlikely = [c.object in self.band_side and c.link not in self.band_links for c in cands]
-        f = self._prune(A, r, self._nnls(A, r), np.cumsum([0] + [len(c) for c in cols]),
-                        [c.object for c in cands], unlikely)
+        S = self._stacked(cands)
+        P, A = self._columns(S)                                               # m x 3, n x (5 m)
+        f = self._prune(A, r, self._nnls(A, r, S.column_keys), S)
         self.residual_norm = float(np.linalg.norm(A @ f - r))
-        out, k, norms = [], 0, []
-        for c, p in zip(cands, pts):
-            d = c.directions
-            F = f[k:k + len(d)] @ d   # the resultant force on the link
-            k += len(d)
-            fn = float(np.linalg.norm(F))
-            norms.append(fn)
-            if fn >= self.force_threshold:
-                out.append(LocalizedContact(c.link, c.object, p, F / fn, fn))
-        self._decide_sides(cands, norms)
+        F = np.add.reduceat(f[:, None] * S.directions, S.bounds[:-1], axis=0)  # the resultant on each link
+        norms = np.linalg.norm(F, axis=1)
+        out = [LocalizedContact(c.link, c.object, P[i], F[i] / norms[i], float(norms[i]))
+               for i, c in enumerate(cands) if norms[i] >= self.force_threshold]
+        self._decide_sides(cands, norms.tolist())
         return out
 
-    def _nnls(self, A, r) -> np.ndarray:
-        """min ||A f - r||^2 + rho ||f||^2 over f >= 0 (step 2)."""
-        m = A.shape[1]
-        return nnls(np.vstack([A, np.sqrt(self.rho) * np.eye(m)]), np.concatenate([r, np.zeros(m)]))[0]
+    def _stacked(self, cands: list[Candidate]) -> "_Stacked":
+        """The candidate set's arrays, built once per set (the set changes only at a refresh or
+        when a band's side is decided, ``use_candidates`` and ``_decide_sides``)."""
+        if self._stack is None or self._stack.candidates is not cands:
+            links = list(dict.fromkeys(c.link for c in cands))
+            sizes = [len(c.directions) for c in cands]
+            keys = [(c.link, c.object, c.side) for c in cands]
+            self._stack = _Stacked(
+                cands, links, [self.model.frame_id(l) for l in links],
+                np.array([links.index(c.link) for c in cands]), np.array([c.local for c in cands], float),
+                np.vstack([c.directions for c in cands]), np.repeat(np.arange(len(cands)), sizes),
+                np.cumsum([0] + sizes), [c.object for c in cands],
+                [c.object in self.band_side and c.link not in self.band_links for c in cands],
+                keys, [k + (j,) for k, n in zip(keys, sizes) for j in range(n)])
+        return self._stack
 
-    def _prune(self, A, r, f, bounds, objects, unlikely) -> np.ndarray:
+    def _columns(self, S: "_Stacked") -> tuple[np.ndarray, np.ndarray]:
+        """The candidates' world points ``p = R_l p_local + o_l`` (m x 3) and the columns of
+        ``Ju^T`` (n x 5m): for each direction d of a candidate on link l, ``d^T J(q, p) = d^T J_v
+        + ((p - o_l) x d)^T J_w`` against the link frame's world-aligned Jacobian (``RobotModel``),
+        every column from one product (the model at q: ``update``)."""
+        poses = [self.model.frame_pose(fid) for fid in S.frames]
+        R = np.array([M.rotation for M in poses])
+        o = np.array([M.translation for M in poses])
+        J = np.array([self.model.frame_jacobian(l)[0] for l in S.links])     # L x 6 x n
+        P = np.einsum("mij,mj->mi", R[S.link_of], S.local) + o[S.link_of]
+        rows = S.link_of[S.row_of]
+        a, d = (P[S.row_of] - o[rows]).T, S.directions.T
+        wrench = np.vstack([d, a[1] * d[2] - a[2] * d[1], a[2] * d[0] - a[0] * d[2], a[0] * d[1] - a[1] * d[0]])
+        return P, np.einsum("ar,rab->br", wrench, J[rows])  # (np.cross costs more than the arithmetic)
+
+    def _nnls(self, A, r, keys=None, problem=None) -> np.ndarray:
+        """min ||A f - r||^2 + rho ||f||^2 over f >= 0 (step 2), for the columns named ``keys``.
+
+        The problem is strictly convex, so its solution is unique, and from one state to the next
+        its support (the columns with f > 0) mostly stays. So the support of the last solution
+        of the same ``problem`` is tried first (``_on_support``: one n x n solve) and kept when it
+        meets the optimality conditions; otherwise scipy's NNLS (Lawson-Hanson, on the system
+        stacked with ``sqrt(rho) I``) solves it."""
+        f = None
+        last = self._support.get(problem) if keys is not None else None
+        if last is not None:
+            f = self._on_support(A, r, np.fromiter((k in last for k in keys), bool, len(keys)))
+        if f is None:
+            m = A.shape[1]
+            f = nnls(np.vstack([A, np.sqrt(self.rho) * np.eye(m)]), np.concatenate([r, np.zeros(m)]))[0]
+        if keys is not None:
+            self._support[problem] = frozenset(k for k, x in zip(keys, f.tolist()) if x > 0)
+        return f
+
+    def _on_support(self, A, r, P) -> np.ndarray | None:
+        """The solution of ``_nnls`` if its support is the mask ``P``, else None. On a support
+        P the optimum is ``f_P = (A_P^T A_P + rho I)^-1 A_P^T r = A_P^T y`` with
+        ``y = (A_P A_P^T + rho I)^-1 r`` (n x n, whatever the number of columns), and its
+        residual is ``r - A f = rho y``. It is the solution (the KKT conditions) when
+        ``f_P = A_P^T y > 0`` and no other column would reduce the cost from zero:
+        ``A_j^T (r - A f) / rho = A_j^T y <= 0`` (to ``SUPPORT_TOLERANCE`` N)."""
+        AP = A[:, P]
+        y, info = dposv(AP @ AP.T + self._rho_eye, r)[1:]   # Cholesky (LAPACK): SPD for rho > 0
+        if info != 0:
+            return None
+        g = A.T @ y
+        for x, p in zip(g.tolist(), P.tolist()):  # (a few dozen floats: numpy's calls cost more)
+            if (x <= 0.0) if p else (x > SUPPORT_TOLERANCE):
+                return None
+        return np.where(P, g, 0.0)
+
+    def _prune(self, A, r, f, S: "_Stacked") -> np.ndarray:
         """Step 3: each reported ``unlikely`` candidate (columns ``bounds[g]:bounds[g+1]`` of A),
         the weakest first, is dropped if NNLS over the other columns that carry force and the
         likely candidates on its object explains the torque within ``prune_torque`` of the
         full fit."""
         if self.prune_torque <= 0:
             return f
+        bounds, objects, unlikely = S.bounds, S.objects, S.unlikely
         G = len(bounds) - 1
-        force = [float(np.sum(f[bounds[g]:bounds[g + 1]])) for g in range(G)]  # unit directions: >= the resultant
+        force = np.add.reduceat(f, bounds[:-1]).tolist()  # unit directions: >= the resultant
         suspects = sorted((force[g], g) for g in range(G) if unlikely[g] and force[g] >= self.force_threshold)
         if not suspects:
             return f
@@ -315,7 +397,8 @@ class ContactLocalizer:
                 if objects[h] == objects[g] and not unlikely[h]:
                     use[bounds[h]:bounds[h + 1]] = True
             cols = np.nonzero(use)[0]
-            fg = self._nnls(A[:, cols], r) if cols.size else np.zeros(0)
+            fg = (self._nnls(A[:, cols], r, [S.column_keys[j] for j in cols], S.candidate_keys[g])
+                  if cols.size else np.zeros(0))
             if float(np.sum((A[:, cols] @ fg - r) ** 2)) < budget:
                 f = np.zeros_like(f)
                 f[cols] = fg

@@ -143,3 +143,35 @@ def test_pruning_keeps_two_contacts_the_torques_tell_apart():
     tau = _torque(loc, q, "panda_link4", pts[0], n4, 6.0) + _torque(loc, q, "panda_hand", pts[1], nh, 5.0)
     found = {c.link: c.force for c in loc.update(q, tau)}
     assert abs(found.get("panda_link4", 0.0) - 6.0) < 0.9 and abs(found.get("panda_hand", 0.0) - 5.0) < 0.75, found
+
+
+def test_the_last_support_gives_the_nnls_solution_or_none():
+    """``_nnls`` tries the last solution's support first (``_on_support``): where that support
+    is the optimum's, the forces are scipy's NNLS's; where it is not (a column that must enter
+    or leave), ``_on_support`` says so and scipy solves. Drifting problems, as from state to
+    state: both paths are taken and every solution is scipy's within 1e-9 N."""
+    from scipy.optimize import nnls
+    sim = make_sim("two_contacts")
+    loc = ContactLocalizer(sim.robot, sim.scene)
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(7, 20))
+    r = A[:, :4] @ np.array([3.0, 1.0, 0.5, 2.0])
+    keys = [("link", "object", 0, j) for j in range(20)]
+    kept = fallbacks = 0
+    for k in range(300):
+        A_k = A + 0.01 * np.sin(0.05 * k + np.arange(20))  # the candidates' columns drift
+        r_k = r + 0.5 * np.sin(0.02 * k + np.arange(7))
+        last = loc._support.get(None)
+        if last is not None:
+            hit = loc._on_support(A_k, r_k, np.array([key in last for key in keys]))
+            kept += hit is not None
+            fallbacks += hit is None
+        f = loc._nnls(A_k, r_k, keys)
+        m = A_k.shape[1]
+        ref = nnls(np.vstack([A_k, np.sqrt(loc.rho) * np.eye(m)]), np.concatenate([r_k, np.zeros(m)]))[0]
+        np.testing.assert_allclose(f, ref, atol=1e-9)
+    assert kept > 100 and fallbacks > 0, (kept, fallbacks)
+    # a wrong support is refused: a column with a positive dual is missing, or a force would be < 0
+    assert loc._on_support(A, r, np.zeros(20, bool)) is None
+    with pytest.raises(ValueError):
+        ContactLocalizer(sim.robot, sim.scene, regularization=0.0)

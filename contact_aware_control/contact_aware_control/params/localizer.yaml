@@ -45,10 +45,10 @@ contact_localizer:
   regularization:
     type: double
     default_value: 1.0e-3
-    description: "rho of the NNLS, (N m / N)^2: the weight of ||f||^2 against the torque residual (N m)^2, which picks the smaller forces where candidates explain the torque alike"
+    description: "rho of the NNLS, (N m / N)^2: the weight of ||f||^2 against the torque residual (N m)^2, which picks the smaller forces where candidates explain the torque alike (> 0: the problem is then strictly convex)"
     read_only: true
     validation:
-      gt_eq<>: [0.0]
+      gt<>: [0.0]
   prune_torque:
     type: double
     default_value: 0.5
