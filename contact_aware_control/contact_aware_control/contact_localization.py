@@ -65,6 +65,7 @@ from contact_aware_common.robot_surface import RobotSurface
 
 UNDECIDED = -1  # a band the robot is through, whose side the torques have not told yet
 SUPPORT_TOLERANCE = 1e-9  # N: a column whose force would come out below this is not missing
+WARM_STEPS = 6  # Cholesky solves of the warm-started active set before scipy's NNLS takes over
 
 
 @dataclass
@@ -343,15 +344,17 @@ class ContactLocalizer:
     def _nnls(self, A, r, keys=None, problem=None) -> np.ndarray:
         """min ||A f - r||^2 + rho ||f||^2 over f >= 0 (step 2), for the columns named ``keys``.
 
-        The problem is strictly convex, so its solution is unique, and from one state to the next
-        its support (the columns with f > 0) mostly stays. So the support of the last solution
-        of the same ``problem`` is tried first (``_on_support``: one n x n solve) and kept when it
-        meets the optimality conditions; otherwise scipy's NNLS (Lawson-Hanson, on the system
-        stacked with ``sqrt(rho) I``) solves it."""
+        The problem is strictly convex (rho > 0), so its solution is unique, and from one state
+        to the next its support (the columns with f > 0) mostly stays or changes by a column. So
+        the active set starts from the support of the last solution of the same ``problem``
+        (``_active_set``: a 7 x 7 Cholesky per step). scipy's NNLS (Lawson-Hanson on the system
+        stacked with ``sqrt(rho) I``) solves a problem the first time, and whenever the warm
+        start needs more than ``WARM_STEPS`` steps: it starts from an empty support each call,
+        which costs 100-350 us on these problems (20-40 columns) against the state's 1 ms."""
         f = None
         last = self._support.get(problem) if keys is not None else None
         if last is not None:
-            f = self._on_support(A, r, np.fromiter((k in last for k in keys), bool, len(keys)))
+            f = self._active_set(A, r, np.fromiter((k in last for k in keys), bool, len(keys)))
         if f is None:
             m = A.shape[1]
             f = nnls(np.vstack([A, np.sqrt(self.rho) * np.eye(m)]), np.concatenate([r, np.zeros(m)]))[0]
@@ -359,22 +362,58 @@ class ContactLocalizer:
             self._support[problem] = frozenset(k for k, x in zip(keys, f.tolist()) if x > 0)
         return f
 
-    def _on_support(self, A, r, P) -> np.ndarray | None:
-        """The solution of ``_nnls`` if its support is the mask ``P``, else None. On a support
-        P the optimum is ``f_P = (A_P^T A_P + rho I)^-1 A_P^T r = A_P^T y`` with
-        ``y = (A_P A_P^T + rho I)^-1 r`` (n x n, whatever the number of columns), and its
-        residual is ``r - A f = rho y``. It is the solution (the KKT conditions) when
-        ``f_P = A_P^T y > 0`` and no other column would reduce the cost from zero:
-        ``A_j^T (r - A f) / rho = A_j^T y <= 0`` (to ``SUPPORT_TOLERANCE`` N)."""
+    def _optimum_on(self, A, r, P) -> np.ndarray | None:
+        """``g = A^T y`` with ``y = (A_P A_P^T + rho I)^-1 r`` (n x n, whatever the number of
+        columns): the optimum with the columns outside the mask P held at zero is
+        ``f_P = (A_P^T A_P + rho I)^-1 A_P^T r = A_P^T y = g_P``, its residual ``r - A f = rho y``,
+        so for a column j outside P, ``g_j = A_j^T (r - A f) / rho`` is the cost's descent rate
+        along it. None if the Cholesky fails (LAPACK's dposv)."""
         AP = A[:, P]
-        y, info = dposv(AP @ AP.T + self._rho_eye, r)[1:]   # Cholesky (LAPACK): SPD for rho > 0
-        if info != 0:
-            return None
-        g = A.T @ y
-        for x, p in zip(g.tolist(), P.tolist()):  # (a few dozen floats: numpy's calls cost more)
-            if (x <= 0.0) if p else (x > SUPPORT_TOLERANCE):
+        y, info = dposv(AP @ AP.T + self._rho_eye, r)[1:]
+        return None if info != 0 else A.T @ y
+
+    def _active_set(self, A, r, P) -> np.ndarray | None:
+        """Lawson and Hanson's active-set NNLS started from the support guess P (a mask), or
+        None after ``WARM_STEPS`` steps. The guess's columns whose optimum on the guess is not
+        positive are dropped until it is (a feasible start, f_P > 0, f = 0 elsewhere). Then,
+        while a column outside P has ``g_j > SUPPORT_TOLERANCE`` (the KKT conditions fail), the
+        largest enters, and each step towards the optimum on the new P stops where a force
+        reaches zero, whose column leaves (the inner loop). Where the guess is the solution's
+        support, that is one Cholesky and the KKT check."""
+        P = P.copy()
+        steps = 0
+        while True:
+            g = self._optimum_on(A, r, P)
+            steps += 1
+            if g is None or steps > WARM_STEPS:
                 return None
-        return np.where(P, g, 0.0)
+            low = P & (g <= 0.0)
+            if not low.any():
+                break
+            P &= ~low
+        f = np.where(P, g, 0.0)
+        while True:
+            outside = np.where(P, -np.inf, g)
+            j = int(np.argmax(outside))
+            if outside[j] <= SUPPORT_TOLERANCE:
+                return f
+            P[j] = True
+            while True:  # towards the optimum on P, as far as every force stays >= 0
+                g = self._optimum_on(A, r, P)
+                steps += 1
+                if g is None or steps > WARM_STEPS:
+                    return None
+                z = np.where(P, g, 0.0)
+                low = P & (z <= 0.0)
+                if not low.any():
+                    f = z
+                    break
+                idx = np.nonzero(low)[0]
+                ratio = f[idx] / (f[idx] - z[idx])
+                k = int(np.argmin(ratio))
+                f = f + ratio[k] * (z - f)
+                f[idx[k]] = 0.0
+                P &= f > 0.0
 
     def _prune(self, A, r, f, S: "_Stacked") -> np.ndarray:
         """Step 3: each reported ``unlikely`` candidate (columns ``bounds[g]:bounds[g+1]`` of A),

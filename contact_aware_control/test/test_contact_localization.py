@@ -145,11 +145,11 @@ def test_pruning_keeps_two_contacts_the_torques_tell_apart():
     assert abs(found.get("panda_link4", 0.0) - 6.0) < 0.9 and abs(found.get("panda_hand", 0.0) - 5.0) < 0.75, found
 
 
-def test_the_last_support_gives_the_nnls_solution_or_none():
-    """``_nnls`` tries the last solution's support first (``_on_support``): where that support
-    is the optimum's, the forces are scipy's NNLS's; where it is not (a column that must enter
-    or leave), ``_on_support`` says so and scipy solves. Drifting problems, as from state to
-    state: both paths are taken and every solution is scipy's within 1e-9 N."""
+def test_the_warm_started_active_set_gives_scipys_nnls_solution():
+    """``_nnls`` starts the active set from the last solution's support (``_active_set``): on
+    drifting problems, as from state to state, columns enter and leave the support, and every
+    solution is scipy's NNLS's within 1e-9 N. From a wrong guess it still finds the solution,
+    or hands over to scipy (None) after its step budget."""
     from scipy.optimize import nnls
     sim = make_sim("two_contacts")
     loc = ContactLocalizer(sim.robot, sim.scene)
@@ -157,21 +157,29 @@ def test_the_last_support_gives_the_nnls_solution_or_none():
     A = rng.normal(size=(7, 20))
     r = A[:, :4] @ np.array([3.0, 1.0, 0.5, 2.0])
     keys = [("link", "object", 0, j) for j in range(20)]
-    kept = fallbacks = 0
-    for k in range(300):
-        A_k = A + 0.01 * np.sin(0.05 * k + np.arange(20))  # the candidates' columns drift
-        r_k = r + 0.5 * np.sin(0.02 * k + np.arange(7))
-        last = loc._support.get(None)
-        if last is not None:
-            hit = loc._on_support(A_k, r_k, np.array([key in last for key in keys]))
-            kept += hit is not None
-            fallbacks += hit is None
-        f = loc._nnls(A_k, r_k, keys)
+    changed = warm = 0
+
+    def scipy_nnls(A_k, r_k):
         m = A_k.shape[1]
-        ref = nnls(np.vstack([A_k, np.sqrt(loc.rho) * np.eye(m)]), np.concatenate([r_k, np.zeros(m)]))[0]
-        np.testing.assert_allclose(f, ref, atol=1e-9)
-    assert kept > 100 and fallbacks > 0, (kept, fallbacks)
-    # a wrong support is refused: a column with a positive dual is missing, or a force would be < 0
-    assert loc._on_support(A, r, np.zeros(20, bool)) is None
+        return nnls(np.vstack([A_k, np.sqrt(loc.rho) * np.eye(m)]), np.concatenate([r_k, np.zeros(m)]))[0]
+
+    for k in range(300):
+        A_k = A + 0.05 * np.sin(0.05 * k + np.arange(20))  # the candidates' columns drift
+        r_k = r + 0.8 * np.sin(0.02 * k + np.arange(7))
+        last = loc._support.get(None)
+        ref = scipy_nnls(A_k, r_k)
+        if last is not None:
+            guess = np.array([key in last for key in keys])
+            f = loc._active_set(A_k, r_k, guess)
+            warm += f is not None
+            changed += f is not None and not np.array_equal(guess, ref > 0)
+            if f is not None:
+                np.testing.assert_allclose(f, ref, atol=1e-9)
+        np.testing.assert_allclose(loc._nnls(A_k, r_k, keys), ref, atol=1e-9)
+    assert warm > 250 and changed > 5, (warm, changed)
+    # from a far guess (every column, or none): the solution or a hand-over, never another answer
+    for guess in (np.ones(20, bool), np.zeros(20, bool)):
+        f = loc._active_set(A, r, guess)
+        assert f is None or np.allclose(f, scipy_nnls(A, r), atol=1e-9)
     with pytest.raises(ValueError):
         ContactLocalizer(sim.robot, sim.scene, regularization=0.0)
