@@ -223,6 +223,19 @@ def judge(bag_path, goal_position, force_limit: float, robot, band_names=()) -> 
                    fault, err, reasons, r_peak, r_where)
 
 
+def relaxed_ticks(bag_path) -> int | None:
+    """The controller's own count of ticks whose first QP solve failed (PRIMAL_INFEASIBLE, say)
+    and the retry without f' >= 0 solved: ``relaxed_ticks`` of its last status in the bag (a
+    node's report, not ground truth: the tool shows it beside the verdict, issue "Soft contacts",
+    item 3). None for a bag without one (the baselines solve no QP, older bags lack the field)."""
+    from .bag import messages
+
+    last = None
+    for m in messages(bag_path, topics={ri.CONTROLLER_STATUS}):
+        last = getattr(m.message, "relaxed_ticks", None)
+    return None if last is None else int(last)
+
+
 # ----------------------------------------------------------------------------- running
 def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, extra_args=(),
                 sensing: str = "skin") -> dict:
@@ -271,6 +284,7 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
     if has_bag and sensing == "torque":
         from .localization import localization_figures
         loc = localization_figures(bag)
+    relaxed = relaxed_ticks(bag) if has_bag and law == "qp" else None
     planned_load = {}
     if has_bag and summary.get("plan", {}).get("error_code") == 0:
         from .planned_load import planned_band_load
@@ -286,7 +300,7 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
         "plan_mode": plan.get("mode", "-"), "planning_time": plan.get("planning_time"),
         "execution": ex.get("message", "none"), "execution_code": ex.get("error_code"),
         "reported_success": bool(summary.get("success", False)),
-        "verdict": asdict(verdict), "planned_band_load": planned_load, "estimation": est, "localization": loc, "wall_time": wall, "exit_code": p.returncode, "run_dir": str(run_dir),
+        "verdict": asdict(verdict), "planned_band_load": planned_load, "relaxed_ticks": relaxed, "estimation": est, "localization": loc, "wall_time": wall, "exit_code": p.returncode, "run_dir": str(run_dir),
     }
 
 
@@ -308,9 +322,11 @@ def totals(rows) -> dict:
     lies = sum(r["reported_success"] and not r["verdict"]["success"] for r in rows)
     planned = sum(r["plan_code"] == 0 for r in rows)
     restricted = sum(r["verdict"].get("restricted_peak", 0.0) > FORCE_TOLERANCE * RESTRICTED_LINK_FORCE for r in rows)
+    relaxed = [r["relaxed_ticks"] for r in rows if r.get("relaxed_ticks") is not None]
     return {"runs": n, "safe": safe, "safe_share": safe / n, "success": ok, "success_share": ok / n,
             "unsafe": n - safe, "planned": planned, "reported_success_but_failed": lies,
             "restricted_link_over_bound": restricted,
+            "runs_with_relaxed_ticks": sum(x > 0 for x in relaxed), "relaxed_ticks": int(sum(relaxed)),
             "median_peak_ratio": float(np.nanmedian([r["verdict"]["peak_ratio"] for r in rows])),
             "median_wall_time": float(np.median([r["wall_time"] for r in rows])),
             **_estimation_totals(rows), **_localization_totals(rows)}
@@ -369,7 +385,7 @@ def write_outputs(rows, out: Path, args) -> dict:
                     "force_limit", "requested_mode", "planner_seed", "estimate_within2",
                     "estimate_median_ratio", "estimate_coverage", "estimate_stiff_end_safe", "time_at_bound",
                     "sensing", "localizer_right_link", "localizer_force_error", "restricted_peak_force",
-                    "restricted_where", "planned_band_load"])
+                    "restricted_where", "planned_band_load", "relaxed_ticks"])
         for r in rows:
             v, var = r["verdict"], r["variant"]
             w.writerow([r["index"], r["law"], outcome(r), v["safe"], v["success"], f"{v['peak_force']:.3f}",
@@ -386,7 +402,8 @@ def write_outputs(rows, out: Path, args) -> dict:
                         r.get("sensing", "skin"),
                         *[_fmt(r.get("localization", {}).get(k)) for k in ("right_link_share", "median_force_error")],
                         f"{v.get('restricted_peak', 0.0):.3f}", v.get("restricted_where", "-"),
-                        _fmt(max(r["planned_band_load"].values())) if r.get("planned_band_load") else ""])
+                        _fmt(max(r["planned_band_load"].values())) if r.get("planned_band_load") else "",
+                        "" if r.get("relaxed_ticks") is None else r["relaxed_ticks"]])
     plot(rows, out / "trials.png")
     return tot
 
@@ -507,6 +524,8 @@ def main(argv=None):
               f"reported success but failed {t['reported_success_but_failed']}, median peak/f_max "
               f"{t['median_peak_ratio']:.2f}, median wall {t['median_wall_time']:.0f} s, restricted link on a band "
               f"above {FORCE_TOLERANCE * RESTRICTED_LINK_FORCE:.1f} N in {t['restricted_link_over_bound']}"
+              + (f", QP ticks solved only by the relaxed retry {t['relaxed_ticks']} in {t['runs_with_relaxed_ticks']} runs"
+                 if law == "qp" else "")
               + (f", localiser right link {100 * t['localizer_right_link_share']:.0f} % of {t['localizer_truth_samples']} "
                  f"samples, median force error {t['localizer_median_force_error']:.1f} N"
                  if "localizer_right_link_share" in t else ""))

@@ -67,6 +67,7 @@ class QPResult:
     solve_time: float       # s, wall time of assembly + solve
     slack: float = 0.0
     iterations: int = 0     # the solver's inner iterations this tick, over both solves
+    relaxed: bool = False   # solved by the retry without f' >= 0: the first solve was infeasible
 
 
 @dataclass
@@ -445,4 +446,5 @@ class ContactAwareQP:
         q_next = q_cmd + b
         f_pred = f + x[P.id]
         slack = max(x[P.is_].tolist()) if m else 0.0
-        return QPResult(q_next, q + x[P.ia], f_pred, 0, "solved", time.perf_counter() - t0, slack, iters)
+        return QPResult(q_next, q + x[P.ia], f_pred, 0, "solved", time.perf_counter() - t0, slack, iters,
+                        relaxed)

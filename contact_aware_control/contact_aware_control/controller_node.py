@@ -122,6 +122,7 @@ class ControllerNode(Node):
         self.pending = []
         self.ticks = 0
         self.late_ticks = 0
+        self.relaxed_ticks = 0  # the first QP solve failed, the relaxed retry solved (control_qp)
         self.bad_states = 0
         self.last_q = None
         self.last_t = None
@@ -185,6 +186,8 @@ class ControllerNode(Node):
         self.ticks += 1
         if dt > 1e-3:
             self.late_ticks += 1
+        if out.result.relaxed:
+            self.relaxed_ticks += 1
         self.last_q, self.last_t = q, t
         self.mode = (ControllerStatus.MODE_HOLDING if out.held and hold else
                      ControllerStatus.MODE_TRACKING if self.goal is not None else ControllerStatus.MODE_IDLE)
@@ -208,7 +211,7 @@ class ControllerNode(Node):
         s.tracking_error = float(np.linalg.norm(out.q_ref - q))
         s.qp_solve_time = float(out.result.solve_time)
         s.tick_compute_time = float(dt)
-        s.ticks, s.late_ticks = self.ticks, self.late_ticks
+        s.ticks, s.late_ticks, s.relaxed_ticks = self.ticks, self.late_ticks, self.relaxed_ticks
         s.qp_status = int(out.result.status)
         self.pub_status.publish(s)
 
@@ -292,6 +295,7 @@ def _report(node):
     node.goals.close()
     ages = ", ".join(f"{k} ms: {v}" for k, v in sorted(node.contact_age_hist.items()))
     print(f"[contact_aware_controller] {node.ticks} ticks, {node.late_ticks} late (> 1 ms), "
+          f"{node.relaxed_ticks} solved only by the QP's relaxed retry (first solve infeasible), "
           f"{node.bad_states} bad states, {node.rejected_contacts} ticks with rejected contacts, "
           f"{node.clamped_contacts} clamped and {node.merged_contacts} merged contact values; "
           f"contact age at tick: {ages}", flush=True)

@@ -41,6 +41,7 @@ def test_a_phantom_contact_far_above_the_bound_keeps_every_tick_cheap():
     assert np.all([np.isfinite(o.q_cmd).all() for o in outs])
     assert np.percentile(iters, 99) <= 20 and iters.max() <= 300, np.sort(iters)[-10:]
     assert all(o.clock_rate == -1.0 for o in outs[1:])  # far above the bound: the reference retreats
+    assert not any(o.result.relaxed for o in outs)  # one contact: the first solve is feasible
 
 
 def test_two_hundred_contradicting_contacts_cost_a_bounded_number_of_iterations():
@@ -56,6 +57,9 @@ def test_two_hundred_contradicting_contacts_cost_a_bounded_number_of_iterations(
     iters = np.array([o.result.iterations for o in outs])
     assert iters.max() <= 20 * 11 + 50 * 21, iters.max()
     assert np.median(iters) <= 200, np.median(iters)
+    # the ticks that only the relaxed retry solved say so (the controller node counts them)
+    relaxed = [o.result.relaxed for o in outs]
+    assert any(relaxed) and all(o.result.status == 0 for o in outs if o.result.relaxed), sum(relaxed)
     assert np.all([np.isfinite(o.q_cmd).all() for o in outs])
     assert np.all(np.abs(np.diff([o.q_cmd for o in outs], axis=0)) <= ROBOT.dq_max * 1e-3 + 1e-12)
 

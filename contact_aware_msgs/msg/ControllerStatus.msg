@@ -20,4 +20,6 @@ float64 qp_solve_time       # s
 float64 tick_compute_time   # s, state in -> command out
 uint64 ticks
 uint64 late_ticks
+uint64 relaxed_ticks        # ticks whose first QP solve failed (e.g. PRIMAL_INFEASIBLE) and the
+                            # retry without f' >= 0 solved, since the node started
 int8 qp_status
