@@ -25,8 +25,9 @@ and the normal force f_i).
 
        min_f || Ju^T f - (tau_ext - b) ||^2 + rho ||f||^2   s.t.  f >= 0,
 
-   (scipy's NNLS on the stacked system). A residual whose norm is below ``detection_torque``
-   is noise: no contact.
+   by Lawson and Hanson's active set, started from the last state's support (``_nnls``; scipy's
+   NNLS for a problem's first solve). A residual whose norm is below ``detection_torque`` is
+   noise: no contact.
 3. **A finger the torques cannot tell from the hand.** NNLS spreads a torque over every
    candidate that explains part of it. The hand and a finger are one rigid body behind the same
    joints, a few centimetres apart, so a band on the hand is also explained, almost as well, by
