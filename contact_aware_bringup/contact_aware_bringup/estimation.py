@@ -16,6 +16,8 @@ Figures, over the band contact samples with a force above ``--min-force``:
 * ``stiff_end_safe``: share of samples whose truth is at most the stiff end ``K + 2 sd`` that
   the controller's QP uses (``stiffness_estimation.stiff_end``): where the force bound's model
   is not softer than the contact;
+* ``stiff_end_ratio``: median of ``(K + 2 sd) / K`` over the samples with a finite estimate and
+  variance: how much stiffer than the estimate the QP's bound takes the contact;
 * ``rigid_rise_ms``: for cabinet contacts, the time after a contact appears until the estimate
   is above 10 x the largest band stiffness of the run (0 when the estimate starts rigid).
 
@@ -156,6 +158,9 @@ def _band_figures(per_key):
     cov, safe = _interval_checks(k, np.sqrt(np.maximum(var, 0.0)), tr)
     out.update(band_samples=int(len(k)), within2=within_factor(k / tr), median_ratio=float(np.median(k / tr)),
                coverage=float(np.mean(cov)), stiff_end_safe=float(np.mean(safe)))
+    finite = np.isfinite(k) & (k > 0) & np.isfinite(var)
+    if np.any(finite):
+        out["stiff_end_ratio"] = float(np.median(1.0 + 2.0 * np.sqrt(np.maximum(var[finite], 0.0)) / k[finite]))
     return out
 
 
@@ -204,6 +209,9 @@ def pooled(results):
     tab = [r["time_at_bound"] for r in results if "time_at_bound" in r]
     if tab:
         tot["median_time_at_bound"] = float(np.median(tab))
+    ser = [r["stiff_end_ratio"] for r in results if "stiff_end_ratio" in r]
+    if ser:
+        tot["median_stiff_end_ratio"] = float(np.median(ser))
     rise = [r["rigid_rise_ms_max"] for r in results if "rigid_rise_ms_max" in r]
     if rise:
         tot["rigid_rise_ms_max"] = max(rise)
@@ -251,7 +259,7 @@ def main(argv=None):
         f["run"] = str(run)
         results.append(f)
         line = " ".join(f"{k} {f[k]:.3g}" for k in ("band_samples", "within2", "median_ratio", "coverage",
-                                                    "stiff_end_safe",
+                                                    "stiff_end_safe", "stiff_end_ratio",
                                                     "oracle_within2", "rigid_rise_ms_max", "time_at_bound")
                         if k in f)
         print(f"{run}: {line}", flush=True)
