@@ -195,6 +195,14 @@ def _check_bag(procs, run_dir) -> tuple[int, str]:
     return n, ""
 
 
+def stiffness_confidence_error(z) -> str:
+    """Why ``--stiffness-confidence z`` is refused ('' when it is valid): the demo's and the
+    trials' one check, so that the trials refuse it before their first run starts a demo."""
+    if z is not None and not (z >= 0 and math.isfinite(z)):
+        return f"--stiffness-confidence must be a finite number >= 0, got {z}"
+    return ""
+
+
 def start_processes(a, scene, run_dir):
     """Every node gets the parameters file and, as -p overrides, only what the options set."""
     sim_time = a.mode == "lockstep"
@@ -393,8 +401,8 @@ def main(argv=None):
         ap.error(f"--frame-period must be >= 0, got {a.frame_period}")
     if a.collision_margin is not None and not (0.0 <= a.collision_margin < 0.2):
         ap.error(f"--collision-margin must be in [0, 0.2) m, got {a.collision_margin}")
-    if a.stiffness_confidence is not None and not (a.stiffness_confidence >= 0 and math.isfinite(a.stiffness_confidence)):
-        ap.error(f"--stiffness-confidence must be a finite number >= 0, got {a.stiffness_confidence}")
+    if why := stiffness_confidence_error(a.stiffness_confidence):
+        ap.error(why)
     if a.velocity_scale is not None and a.velocity_scale > 1.0:
         ap.error(f"--velocity-scale must be at most 1 (the joint velocity limits), got {a.velocity_scale}")
     if a.run_dir and holds_bag(a.run_dir):  # the recorder would refuse it after every node started

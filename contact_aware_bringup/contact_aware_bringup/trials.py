@@ -54,6 +54,7 @@ import numpy as np
 import yaml
 
 from contact_aware_common import ros_interface as ri
+from .demo import stiffness_confidence_error
 from contact_aware_common.config import load_params_file, load_robot, load_scene, resolve_config_file
 from contact_aware_common.parameters import effective
 
@@ -464,8 +465,8 @@ def main(argv=None):
         return 0
     if a.n < 1:
         ap.error("--n must be >= 1")
-    if a.stiffness_confidence is not None and not (a.stiffness_confidence >= 0 and math.isfinite(a.stiffness_confidence)):
-        ap.error(f"--stiffness-confidence must be a finite number >= 0, got {a.stiffness_confidence}")
+    if why := stiffness_confidence_error(a.stiffness_confidence):
+        ap.error(why)
     demo_args = () if a.stiffness_confidence is None else ("--stiffness-confidence", str(a.stiffness_confidence))
     try:
         only = {int(x) for x in a.only.split(",") if x.strip()}
