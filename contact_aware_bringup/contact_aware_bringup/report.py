@@ -54,7 +54,7 @@ class RunData:
         self.truth_k = defaultdict(list)       # "link/band" -> [(t, true normal stiffness, force)]
         self.est_k = defaultdict(list)         # "link/band" -> [(t, k, variance)]
         self.status = []                       # (t, mode, tracking_error, q, q_ref, force_limit)
-        self.relaxed_ticks = None              # the controller's ticks solved only by its relaxed QP retry
+        self.qp_ticks = {}                     # the controller's QP tick counts (ControllerStatus)
         self.bands = defaultdict(list)         # name -> [(t, length)]
         self.band_limits = {}                  # name -> (rest_length, max_length)
         self.planned = None                    # (times, positions)
@@ -81,7 +81,7 @@ class RunData:
             elif m.topic == TOPICS["status"]:
                 self.status.append((t, msg.mode, msg.tracking_error, np.array(msg.q), np.array(msg.q_ref),
                                     msg.force_limit))
-                self.relaxed_ticks = getattr(msg, "relaxed_ticks", None)  # cumulative: the last counts
+                self.qp_ticks = {k: int(getattr(msg, k)) for k in ri.QP_TICKS if hasattr(msg, k)}  # cumulative: the last counts
             elif m.topic == TOPICS["bands"]:
                 for name, length, rest, lmax in zip(msg.names, msg.length, msg.rest_length, msg.max_length):
                     self.bands[name].append((t, length))
@@ -285,10 +285,10 @@ def text_summary(d: RunData, scene=None) -> tuple[str, dict]:
     if d.status:
         err = np.array([s[2] for s in d.status if s[1] == TRACKING] or [math.nan])
         lines.append(f"tracking error while executing: median {np.median(err):.4f} rad, max {np.max(err):.4f} rad")
-    if d.relaxed_ticks is not None:
-        out["relaxed_ticks"] = int(d.relaxed_ticks)
-        lines.append(f"QP ticks whose first solve failed (e.g. PRIMAL_INFEASIBLE), solved by the retry without "
-                     f"f' >= 0: {d.relaxed_ticks}")
+    if d.qp_ticks:
+        out.update(d.qp_ticks)
+        lines.append("QP ticks: " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in d.qp_ticks.items())
+                     + " (relaxed: a soft row, f' >= 0 or the cap, in use; retried: the first solve failed)")
     for key in sorted(d.est_k):
         t, k, var = d.est_k[key][-1]
         truth = d.truth_k[key][-1][1] if d.truth_k.get(key) else math.nan

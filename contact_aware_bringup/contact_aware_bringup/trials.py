@@ -224,17 +224,17 @@ def judge(bag_path, goal_position, force_limit: float, robot, band_names=()) -> 
                    fault, err, reasons, r_peak, r_where)
 
 
-def relaxed_ticks(bag_path) -> int | None:
-    """The controller's own count of ticks whose first QP solve failed (PRIMAL_INFEASIBLE, say)
-    and the retry without f' >= 0 solved: ``relaxed_ticks`` of its last status in the bag (a
-    node's report, not ground truth: the tool shows it beside the verdict, issue "Soft contacts",
-    item 3). None for a bag without one (the baselines solve no QP, older bags lack the field)."""
+def qp_ticks(bag_path) -> dict:
+    """The controller's own counts of QP ticks (``ControllerStatus``: solved with a soft row in
+    use, retried, with a PRIMAL_INFEASIBLE solve), from its last status in the bag: a node's
+    report, not ground truth; the tool shows them beside the verdict (issue "Soft contacts",
+    item 3). Only the counts the bag's messages have (the baselines solve no QP)."""
     from .bag import messages
 
     last = None
     for m in messages(bag_path, topics={ri.CONTROLLER_STATUS}):
-        last = getattr(m.message, "relaxed_ticks", None)
-    return None if last is None else int(last)
+        last = m.message
+    return {k: int(getattr(last, k)) for k in ri.QP_TICKS if last is not None and hasattr(last, k)}
 
 
 # ----------------------------------------------------------------------------- running
@@ -285,7 +285,7 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
     if has_bag and sensing == "torque":
         from .localization import localization_figures
         loc = localization_figures(bag)
-    relaxed = relaxed_ticks(bag) if has_bag and law == "qp" else None
+    qp = qp_ticks(bag) if has_bag and law == "qp" else {}
     planned_load = {}
     if has_bag and summary.get("plan", {}).get("error_code") == 0:
         from .planned_load import planned_band_load
@@ -301,7 +301,7 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
         "plan_mode": plan.get("mode", "-"), "planning_time": plan.get("planning_time"),
         "execution": ex.get("message", "none"), "execution_code": ex.get("error_code"),
         "reported_success": bool(summary.get("success", False)),
-        "verdict": asdict(verdict), "planned_band_load": planned_load, "relaxed_ticks": relaxed, "estimation": est, "localization": loc, "wall_time": wall, "exit_code": p.returncode, "run_dir": str(run_dir),
+        "verdict": asdict(verdict), "planned_band_load": planned_load, **qp, "estimation": est, "localization": loc, "wall_time": wall, "exit_code": p.returncode, "run_dir": str(run_dir),
     }
 
 
@@ -323,11 +323,12 @@ def totals(rows) -> dict:
     lies = sum(r["reported_success"] and not r["verdict"]["success"] for r in rows)
     planned = sum(r["plan_code"] == 0 for r in rows)
     restricted = sum(r["verdict"].get("restricted_peak", 0.0) > FORCE_TOLERANCE * RESTRICTED_LINK_FORCE for r in rows)
-    relaxed = [r["relaxed_ticks"] for r in rows if r.get("relaxed_ticks") is not None]
+    counts = {k: [r[k] for r in rows if r.get(k) is not None] for k in ri.QP_TICKS}
     return {"runs": n, "safe": safe, "safe_share": safe / n, "success": ok, "success_share": ok / n,
             "unsafe": n - safe, "planned": planned, "reported_success_but_failed": lies,
             "restricted_link_over_bound": restricted,
-            "runs_with_relaxed_ticks": sum(x > 0 for x in relaxed), "relaxed_ticks": int(sum(relaxed)),
+            **{k: int(sum(v)) for k, v in counts.items()},
+            **{f"runs_with_{k}": sum(x > 0 for x in v) for k, v in counts.items()},
             "median_peak_ratio": float(np.nanmedian([r["verdict"]["peak_ratio"] for r in rows])),
             "median_wall_time": float(np.median([r["wall_time"] for r in rows])),
             **_estimation_totals(rows), **_localization_totals(rows)}
@@ -386,7 +387,7 @@ def write_outputs(rows, out: Path, args) -> dict:
                     "force_limit", "requested_mode", "planner_seed", "estimate_within2",
                     "estimate_median_ratio", "estimate_coverage", "estimate_stiff_end_safe", "time_at_bound",
                     "sensing", "localizer_right_link", "localizer_force_error", "restricted_peak_force",
-                    "restricted_where", "planned_band_load", "relaxed_ticks"])
+                    "restricted_where", "planned_band_load", *ri.QP_TICKS])
         for r in rows:
             v, var = r["verdict"], r["variant"]
             w.writerow([r["index"], r["law"], outcome(r), v["safe"], v["success"], f"{v['peak_force']:.3f}",
@@ -404,7 +405,7 @@ def write_outputs(rows, out: Path, args) -> dict:
                         *[_fmt(r.get("localization", {}).get(k)) for k in ("right_link_share", "median_force_error")],
                         f"{v.get('restricted_peak', 0.0):.3f}", v.get("restricted_where", "-"),
                         _fmt(max(r["planned_band_load"].values())) if r.get("planned_band_load") else "",
-                        "" if r.get("relaxed_ticks") is None else r["relaxed_ticks"]])
+                        *["" if r.get(k) is None else r[k] for k in ri.QP_TICKS]])
     plot(rows, out / "trials.png")
     return tot
 
@@ -525,8 +526,9 @@ def main(argv=None):
               f"reported success but failed {t['reported_success_but_failed']}, median peak/f_max "
               f"{t['median_peak_ratio']:.2f}, median wall {t['median_wall_time']:.0f} s, restricted link on a band "
               f"above {FORCE_TOLERANCE * RESTRICTED_LINK_FORCE:.1f} N in {t['restricted_link_over_bound']}"
-              + (f", QP ticks solved only by the relaxed retry {t['relaxed_ticks']} in {t['runs_with_relaxed_ticks']} runs"
-                 if law == "qp" else "")
+              + (f", QP ticks with a soft row in use {t['relaxed_ticks']} in {t['runs_with_relaxed_ticks']} runs, "
+                 f"retried {t['retried_ticks']} in {t['runs_with_retried_ticks']}, with a PRIMAL_INFEASIBLE solve "
+                 f"{t['infeasible_ticks']} in {t['runs_with_infeasible_ticks']}" if law == "qp" else "")
               + (f", localiser right link {100 * t['localizer_right_link_share']:.0f} % of {t['localizer_truth_samples']} "
                  f"samples, median force error {t['localizer_median_force_error']:.1f} N"
                  if "localizer_right_link_share" in t else ""))

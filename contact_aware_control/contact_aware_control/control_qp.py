@@ -3,20 +3,25 @@
 Decision variables, written as increments from the current tick so that the solver's absolute
 tolerance is a tolerance on motion, not on absolute angles::
 
-    x = [ a = q' - q,  b = q_cmd' - q_cmd,  d = f' - f,  s,  rho ]      (n, n, m, m, nr)
+    x = [ a = q' - q,  b = q_cmd' - q_cmd,  d = f' - f,  s,  e,  t,  rho ]   (n, n, m, m, m, m, nr)
 
 Problem (the paper's contact-aware QP, with a slack ``s`` on the force bound so that the QP
-stays feasible when a force already exceeds the limit, e.g. after an impact):
+stays feasible when a force already exceeds the limit, e.g. after an impact, and soft rows
+``e``, ``t`` for the two constraints that the contact model can contradict):
 
     min   ||q_cmd' - q_ref'||^2 + eps ||q_cmd' - q_cmd||^2 + w_s ||s||^2 + w_1 1^T s
+          + w_s ||e||^2 + w_v 1^T e + w_s ||t||^2 + w_v 1^T t
           + w_s ||rho||^2 + w_1 1^T rho
     s.t.  Kq (q' - q_cmd') - Ju^T f' = 0              quasi-static impedance balance
           C (f' - f) + Ju (q' - q) = 0                contact dynamics, compliance form
-          0 <= f' - s <= f_max,   s >= 0              force bound (f' >= 0 only for
-                                                      contacts pressing with f >= f_release)
-          s <= max(0, f - f_max)                      a contact at or above its bound is
+          f' - s - e <= f_max,   s >= 0, e >= 0       force bound
+          0 <= s <= max(0, f - f_max)                 a contact at or above its bound is
                                                       released, never pushed: f' <= f
-          sum_{i in g} (f'_i - s_i) <= max(F_g, sum_{i in g} f_i)
+                                                      (soft through e, priced w_v)
+          f' + t >= 0,   t >= 0                       no pulling contact (only for contacts
+                                                      pressing with f >= f_release; soft
+                                                      through t, priced w_v)
+          sum_{i in g} (f'_i - s_i - e_i) <= max(F_g, sum_{i in g} f_i)
                                                       load bound of a band g touching
                                                       several links (not in the paper)
           Z G (q' - q) - rho <= Z h,  rho >= 0        impact bound: the approach speed of
@@ -26,6 +31,17 @@ stays feasible when a force already exceeds the limit, e.g. after an impact):
           q_min <= q_cmd' <= q_max                    joint position limits
 
 ``C = diag(c_i)``, ``c_i = 1/Kc_i`` (0 = rigid, the start value for an unknown contact).
+
+Every inequality but the command box has a slack, so the problem is always feasible (the
+equalities have a solution (a, d) for every b: their matrix [[Kq, -Ju^T], [Ju, C]] has Kq > 0,
+C >= 0). ``e`` and ``t`` are an exact penalty (Nocedal and Wright, section 17.2): priced far
+above what the tracking gains per newton (w_v = 1000 per N against objective gradients of order
+1e-3), they are zero whenever the hard rows f' <= max(f, f_max) and f' >= 0 can be met, and the
+solution is then that of the hard problem; when they cannot (the quasi-static model, driven by
+an imbalance of the measured state, predicts a force change that no command within one step can
+undo), the solution is the command that breaks them least. ``QPResult.relaxed`` says when they
+are used. (They were hard rows with a retry without them after a PRIMAL_INFEASIBLE first solve;
+the retry dropped f' >= 0, the cap and the impact bound altogether.)
 Each piece below says what it adds: objective terms, equalities, inequalities or bounds on the
 command increment. A piece's ``*_structure`` function writes its entries that are the same on
 every tick (once per problem shape: the Hessian, the impedance's ``Kq`` blocks, the slacks'
@@ -43,7 +59,9 @@ import numpy as np
 import proxsuite
 
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+_INFEASIBLE = proxsuite.proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE
 NO_ROW = 1e20  # the bound of an unused impact-bound row
+RELAXED_FORCE = 1e-6  # N: a soft row's violation above this marks the tick relaxed
 
 
 @dataclass
@@ -67,7 +85,9 @@ class QPResult:
     solve_time: float       # s, wall time of assembly + solve
     slack: float = 0.0
     iterations: int = 0     # the solver's inner iterations this tick, over both solves
-    relaxed: bool = False   # solved by the retry without f' >= 0: the first solve was infeasible
+    relaxed: bool = False   # the solution uses the soft rows e or t (above RELAXED_FORCE N)
+    retried: bool = False   # the first solve did not succeed; the retry ran
+    infeasible: bool = False  # a solve of this tick ended PRIMAL_INFEASIBLE (none should)
 
 
 @dataclass
@@ -91,17 +111,19 @@ class _Problem:
 
     def __post_init__(self):
         n, m = self.n, self.m
-        self.nx = 2 * n + 2 * m + self.nr
+        self.nx = 2 * n + 4 * m + self.nr
         self.ia, self.ib = slice(0, n), slice(n, 2 * n)
         self.id, self.is_ = slice(2 * n, 2 * n + m), slice(2 * n + m, 2 * n + 2 * m)
-        self.ir = slice(2 * n + 2 * m, self.nx)
+        self.ie, self.it = slice(2 * n + 2 * m, 2 * n + 3 * m), slice(2 * n + 3 * m, 2 * n + 4 * m)
+        self.ir = slice(2 * n + 4 * m, self.nx)
         self.H = np.zeros((self.nx, self.nx))
         self.g = np.zeros(self.nx)
         self.A = np.zeros((n + m, self.nx))
         self.b = np.zeros(n + m)
-        # inequality rows: command box (n), force bound (m), slack >= 0 (m), load bound (ng),
-        # impact bound (nr), its slack >= 0 (nr)
-        rows = n + 2 * m + self.ng + 2 * self.nr
+        # inequality rows: command box (n), force bound (m), slack s (m), excess e >= 0 (m),
+        # no pull (m), its slack t >= 0 (m), load bound (ng), impact bound (nr), its slack >= 0
+        # (nr)
+        rows = n + 5 * m + self.ng + 2 * self.nr
         self.C = np.zeros((rows, self.nx))
         self.l = np.full(rows, -1e20)
         self.u = np.full(rows, 1e20)
@@ -110,14 +132,17 @@ class _Problem:
         self.diag_a = np.arange(0, n) * (self.nx + 1)
         self.diag_b = np.arange(n, 2 * n) * (self.nx + 1)
         self.diag_d = np.arange(2 * n, 2 * n + m) * (self.nx + 1)
-        self.diag_s = np.arange(2 * n + m, 2 * n + 2 * m) * (self.nx + 1)
-        self.diag_r = np.arange(2 * n + 2 * m, self.nx) * (self.nx + 1)
-        # rows of the force bound, of its slack and of the load bound
+        self.diag_s = np.arange(2 * n + m, 2 * n + 4 * m) * (self.nx + 1)  # s, e and t
+        self.diag_r = np.arange(2 * n + 4 * m, self.nx) * (self.nx + 1)
+        # rows of the force bound, of its slacks, of the no-pull bound and of the load bound
         self.force_rows = slice(n, n + m)
         self.slack_rows = slice(n + m, n + 2 * m)
-        self.load_rows = slice(n + 2 * m, n + 2 * m + self.ng)
-        self.impact_rows = slice(n + 2 * m + self.ng, n + 2 * m + self.ng + self.nr)
-        self.impact_slack_rows = slice(n + 2 * m + self.ng + self.nr, rows)
+        self.excess_rows = slice(n + 2 * m, n + 3 * m)
+        self.pull_rows = slice(n + 3 * m, n + 4 * m)
+        self.pull_slack_rows = slice(n + 4 * m, n + 5 * m)
+        self.load_rows = slice(n + 5 * m, n + 5 * m + self.ng)
+        self.impact_rows = slice(n + 5 * m + self.ng, n + 5 * m + self.ng + self.nr)
+        self.impact_slack_rows = slice(n + 5 * m + self.ng + self.nr, rows)
         # flat index of A's compliance entries (row n + i, column 2 n + i)
         self.compliance_at = (n + np.arange(m)) * self.nx + 2 * n + np.arange(m)
         self.Hflat = self.H.reshape(-1)  # a view: writes go into H
@@ -166,37 +191,45 @@ def add_contact_dynamics(P: _Problem, Kq, q, q_cmd, Ju, f, compliance):
     P.b[:n] = -r0
 
 
-def force_bound_structure(P: _Problem, w_slack, w_slack_linear):
-    """Rows ``d_i - s_i`` (force bound) and ``s_i`` (its slack); objective
-    w_s ||s||^2 + w_1 1^T s."""
+def force_bound_structure(P: _Problem, w_slack, w_slack_linear, w_violation):
+    """Rows ``d_i - s_i - e_i`` (force bound), ``s_i`` (its slack), ``e_i`` (its excess over
+    the cap), ``d_i + t_i`` (no pull) and ``t_i`` (its slack); objective w_s ||s||^2 + w_1 1^T s
+    + w_s ||e||^2 + w_v 1^T e + w_s ||t||^2 + w_v 1^T t."""
     n, m = P.n, P.m
     i = np.arange(m)
-    P.C[P.force_rows.start + i, 2 * n + i] = 1.0
-    P.C[P.force_rows.start + i, 2 * n + m + i] = -1.0
-    P.C[P.slack_rows.start + i, 2 * n + m + i] = 1.0
-    P.l[P.slack_rows] = 0.0
+    d, s, e, t = 2 * n + i, 2 * n + m + i, 2 * n + 2 * m + i, 2 * n + 3 * m + i
+    P.C[P.force_rows.start + i, d] = 1.0
+    P.C[P.force_rows.start + i, s] = -1.0
+    P.C[P.force_rows.start + i, e] = -1.0
+    P.C[P.slack_rows.start + i, s] = 1.0
+    P.C[P.excess_rows.start + i, e] = 1.0
+    P.C[P.pull_rows.start + i, d] = 1.0
+    P.C[P.pull_rows.start + i, t] = 1.0
+    P.C[P.pull_slack_rows.start + i, t] = 1.0
+    P.l[P.slack_rows] = P.l[P.excess_rows] = P.l[P.pull_slack_rows] = 0.0
     P.Hflat[P.diag_s] += 2.0 * w_slack
     P.g[P.is_] += w_slack_linear
+    P.g[P.ie] += w_violation
+    P.g[P.it] += w_violation
 
 
-def add_force_bound(P: _Problem, f, bound, f_release, relaxed=False):
-    """Inequalities 0 <= f + d - s <= bound and 0 <= s <= max(0, f - bound) (``f``: measured
-    forces, ``bound``: each contact's bound).
-
-    The lower bound f' >= 0 keeps the model from predicting a pulling contact (with several
-    nearly parallel contact rows the split of the force would otherwise be arbitrary, and a
-    negative share would let the others exceed the limit). It is left out for contacts already
-    below ``f_release``, so that the arm can always leave a contact.
+def add_force_bound(P: _Problem, f, bound, f_release):
+    """Inequalities f + d - s - e <= bound, 0 <= s <= max(0, f - bound), e >= 0, and
+    f + d + t >= 0, t >= 0 (``f``: measured forces, ``bound``: each contact's bound).
 
     The slack is capped at the contact's present excess, ``s <= max(0, f - f_max)``: a contact
     that appears at or above its bound (an impact, a band that slid onto the link) may keep its
-    force for a tick but never grows (``f' <= f``), and the slack's cost releases it.
+    force for a tick but never grows (``f' <= f``), and the slack's cost releases it. Force
+    beyond the cap needs ``e``, priced w_v.
 
-    ``relaxed`` (the retry after an infeasible solve) drops both the lower bound ``f' >= 0`` and
-    the cap; only the slack's cost then stands against pushing."""
+    The no-pull row f' >= 0 keeps the model from predicting a pulling contact (with several
+    nearly parallel contact rows the split of the force would otherwise be arbitrary, and a
+    negative share would let the others exceed the limit). It is left out for contacts already
+    below ``f_release``, so that the arm can always leave a contact. A predicted pull needs
+    ``t``, priced w_v."""
     P.u[P.force_rows] = bound - f
-    P.l[P.force_rows] = -1e20 if relaxed else np.where(f >= f_release, -f, -1e20)
-    P.u[P.slack_rows] = 1e20 if relaxed else np.maximum(0.0, f - bound)
+    P.u[P.slack_rows] = np.maximum(0.0, f - bound)
+    P.l[P.pull_rows] = np.where(f >= f_release, -f, -1e20)
 
 
 def load_groups(contacts) -> list[list[int]]:
@@ -216,8 +249,8 @@ def add_load_bound(P: _Problem, groups, f, bound):
     share of 15 N went onto link 7, which then held 19.5 N against f_max 15 N in a trial). The
     per-contact bound f'_i <= f_max holds whatever the band does only if the band's whole load
     does, because all of it can end up on one link. A band already above it may keep its load
-    but not add to it (as the per-contact cap ``f' <= f``); the contacts' slacks, capped in the
-    first solve and costed in the retry, are the rows' slack too."""
+    but not add to it (as the per-contact cap ``f' <= f``); the contacts' slacks (s capped, e
+    priced w_v) are the rows' slack too."""
     n, m = P.n, P.m
     forces, bounds = f.tolist(), bound.tolist()
     for k, ix in enumerate(groups):
@@ -225,6 +258,7 @@ def add_load_bound(P: _Problem, groups, f, bound):
         P.C[row, :] = 0.0
         P.C[row, [2 * n + i for i in ix]] = 1.0
         P.C[row, [2 * n + m + i for i in ix]] = -1.0
+        P.C[row, [2 * n + 2 * m + i for i in ix]] = -1.0
         total = 0.0
         for i in ix:
             total += forces[i]
@@ -235,8 +269,8 @@ def impact_bound_structure(P: _Problem, w_slack, w_slack_linear):
     """The slack rho of the impact rows: ``-rho`` in each row, rows ``rho >= 0``; objective
     w_s ||rho||^2 + w_1 1^T rho."""
     r = np.arange(P.nr)
-    P.C[P.impact_rows.start + r, 2 * P.n + 2 * P.m + r] = -1.0
-    P.C[P.impact_slack_rows.start + r, 2 * P.n + 2 * P.m + r] = 1.0
+    P.C[P.impact_rows.start + r, P.ir.start + r] = -1.0
+    P.C[P.impact_slack_rows.start + r, P.ir.start + r] = 1.0
     P.l[P.impact_slack_rows] = 0.0
     P.Hflat[P.diag_r] += 2.0 * w_slack
     P.g[P.ir] += w_slack_linear
@@ -273,11 +307,13 @@ def _finite(x: np.ndarray) -> bool:
 # ------------------------------------------------------------------------------ solver
 class ContactAwareQP:
     def __init__(self, Kq, q_min, q_max, dq_max_tick, *, eps=1e-4, w_slack=100.0,
-                 w_slack_linear=100.0, f_release=0.5, max_iter=20, max_iter_in=10,
-                 relaxed_max_iter=50, relaxed_max_iter_in=20):
-        """``max_iter`` and ``max_iter_in`` bound proxsuite's outer and inner iterations of the
-        first solve, ``relaxed_max_iter`` and ``relaxed_max_iter_in`` those of the relaxed
-        retry, and so the tick's time. With proxsuite's defaults (1000 / 1500) an input
+                 w_slack_linear=100.0, w_violation=1000.0, f_release=0.5, max_iter=20, max_iter_in=10,
+                 retry_max_iter=50, retry_max_iter_in=20):
+        """``w_violation``: the price per newton of the soft rows e (force above the cap) and t
+        (a predicted pull). ``max_iter`` and ``max_iter_in`` bound proxsuite's outer and inner
+        iterations of the first solve, ``retry_max_iter`` and ``retry_max_iter_in`` those of the
+        retry (cold, without the impact rows) after a first solve that did not succeed, and so
+        the tick's time. With proxsuite's defaults (1000 / 1500) an input
         inconsistent with the model (a phantom contact whose force does not answer the arm's
         motion) took up to 1269 iterations and seconds. Measured on the closed-loop scenes of
         ``test_closed_loop_core`` (band push, rigid contact, band and wall; 25 000 ticks): a
@@ -286,15 +322,17 @@ class ContactAwareQP:
         iterations and up to 21 outer ones. So the first solve gets 20 / 10 (at most about 220
         iterations) and the retry 50 / 20; with 200 contradicting contacts merged to 10 a tick
         takes a median of 90 and at most about 310 iterations instead of 1100
-        (``test_controller_bounds``)."""
+        (``test_controller_bounds``). (Those figures are of the hard rows and their relaxed
+        retry, before the soft rows e and t.)"""
         self.Kq = np.asarray(Kq, float)
         self.n = self.Kq.size
         self.q_min, self.q_max = np.asarray(q_min, float), np.asarray(q_max, float)
         self.dq_max_tick = np.broadcast_to(np.asarray(dq_max_tick, float), (self.n,)).copy()
         self.eps, self.w_slack, self.w_slack_linear = eps, w_slack, w_slack_linear
+        self.w_violation = w_violation
         self.f_release = f_release
         self.budget = {False: (int(max_iter), int(max_iter_in)),
-                       True: (int(relaxed_max_iter), int(relaxed_max_iter_in))}
+                       True: (int(retry_max_iter), int(retry_max_iter_in))}
         # one problem, solver and warm-start flag per shape (contacts, load-bound rows)
         self._problems: dict[tuple, _Problem] = {}
         self._solvers: dict[tuple, object] = {}
@@ -309,7 +347,7 @@ class ContactAwareQP:
         # proxsuite's default infeasibility tolerance (1e-4) declared feasible problems of a
         # band touching two links PRIMAL_INFEASIBLE (checked against an LP feasibility test
         # on a recorded tick); the problems here are well scaled, so a strict one is safe
-        qp.settings.eps_primal_inf = 1e-9
+        qp.settings.eps_primal_inf = 0.0
         qp.settings.eps_dual_inf = 1e-9
         qp.settings.verbose = False
         qp.settings.compute_timings = False
@@ -329,7 +367,7 @@ class ContactAwareQP:
         tracking_structure(P)
         smoothing_structure(P, self.eps)
         contact_dynamics_structure(P, self.Kq)
-        force_bound_structure(P, self.w_slack, self.w_slack_linear)
+        force_bound_structure(P, self.w_slack, self.w_slack_linear, self.w_violation)
         impact_bound_structure(P, self.w_slack, self.w_slack_linear)
         return P
 
@@ -340,12 +378,12 @@ class ContactAwareQP:
             qp.settings.initial_guess = guess
             self._guess[shape] = guess
 
-    def _set_budget(self, shape, qp, relaxed: bool):
-        """The iteration budget of the first solve or of the relaxed retry, written only when it
+    def _set_budget(self, shape, qp, retry: bool):
+        """The iteration budget of the first solve or of the retry, written only when it
         changes."""
-        if self._budget_of.get(shape) != relaxed:
-            qp.settings.max_iter, qp.settings.max_iter_in = self.budget[relaxed]
-            self._budget_of[shape] = relaxed
+        if self._budget_of.get(shape) != retry:
+            qp.settings.max_iter, qp.settings.max_iter_in = self.budget[retry]
+            self._budget_of[shape] = retry
 
     def hold(self, q_cmd, msg, t0, iterations=0) -> QPResult:
         """Fallback: the last command (clipped to the limits) with status 1. The controller core
@@ -354,17 +392,17 @@ class ContactAwareQP:
         q_hold = np.clip(np.nan_to_num(q_cmd, nan=0.0), self.q_min, self.q_max)
         return QPResult(q_hold, q_hold.copy(), np.zeros(0), 1, msg, time.perf_counter() - t0, 0.0, iterations)
 
-    def _assemble(self, P, q, q_cmd, q_ref, Ju, f, compliance, bound, groups, relaxed, lo, hi, impact):
+    def _assemble(self, P, q, q_cmd, q_ref, Ju, f, compliance, bound, groups, retry, lo, hi, impact):
         add_tracking(P, q_cmd, q_ref)
         add_contact_dynamics(P, self.Kq, q, q_cmd, Ju, f, compliance)
-        add_force_bound(P, f, bound, self.f_release, relaxed)
+        add_force_bound(P, f, bound, self.f_release)
         add_load_bound(P, groups, f, bound)
         if impact is not None:
-            # the relaxed retry (a contact model that cannot keep its forces under their caps)
-            # releases the contacts without the impact rows: with them and a rigid contact
-            # appearing while the command ran ahead of the arm, proxsuite did not converge in
-            # 5000 iterations on a recorded tick of a trial (variant 13)
-            G, h = (impact[0], impact[1]) if not relaxed else (np.zeros_like(impact[0]), np.full_like(impact[1], NO_ROW))
+            # the retry releases the contacts without the impact rows: with them and a rigid
+            # contact appearing while the command ran ahead of the arm, proxsuite did not
+            # converge in 5000 iterations on a recorded tick of a trial (variant 13; of the hard
+            # rows' relaxed retry)
+            G, h = (impact[0], impact[1]) if not retry else (np.zeros_like(impact[0]), np.full_like(impact[1], NO_ROW))
             add_impact_bound(P, G, h, impact[2])
         P.l[:self.n], P.u[:self.n] = lo, hi
 
@@ -412,17 +450,16 @@ class ContactAwareQP:
             impact = (G, h, float(impact[2]))
         shape = (m, len(groups), 0 if impact is None else impact[0].shape[0])
         P, qp = self._solver(shape)
-        iters = 0
-        # With several contacts the non-negativity f' >= 0 of pressing contacts can contradict
-        # the contact model within the step bound (the model predicts one contact unloading while
-        # another presses); the QP is then primal infeasible. The second solve drops f' >= 0 and
-        # the cap on the slack (the force bound keeps its slack) rather than holding the arm.
-        for relaxed in (False, True):
-            if relaxed:
+        iters, infeasible = 0, False
+        # The problem is always feasible (every row but the command box has a slack); a first
+        # solve that does not succeed within its budget is retried cold with a larger budget and
+        # without the impact rows rather than holding the arm.
+        for retry in (False, True):
+            if retry:
                 P, qp = self._solver(shape, fresh=True)  # a failed solver's state is not reused
-            self._set_budget(shape, qp, relaxed)
-            self._assemble(P, q, q_cmd, q_ref, Ju, f, compliance, bound, groups, relaxed, lo, hi, impact)
-            if self._warm[shape] and not relaxed:
+            self._set_budget(shape, qp, retry)
+            self._assemble(P, q, q_cmd, q_ref, Ju, f, compliance, bound, groups, retry, lo, hi, impact)
+            if self._warm[shape] and not retry:
                 self._set_guess(shape, qp, proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
                 qp.update(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
             else:
@@ -432,6 +469,7 @@ class ContactAwareQP:
             results = qp.results
             info = results.info
             iters += info.iter
+            infeasible |= info.status == _INFEASIBLE
             x = results.x
             solved = info.status == _SOLVED and _finite(x)
             if solved:
@@ -440,11 +478,14 @@ class ContactAwareQP:
             if not m and impact is None:
                 break
         if not solved:
-            return self.hold(q_cmd, f"QP not solved ({info.status.name})", t0, iters)
+            res = self.hold(q_cmd, f"QP not solved ({info.status.name})", t0, iters)
+            res.retried, res.infeasible = retry, infeasible
+            return res
         self._warm[shape] = True
         b = np.minimum(np.maximum(x[P.ib], lo), hi)  # remove solver-tolerance excursions
         q_next = q_cmd + b
         f_pred = f + x[P.id]
-        slack = max(x[P.is_].tolist()) if m else 0.0
+        slack = float(np.max(x[P.is_] + x[P.ie])) if m else 0.0  # the force bound's, s + e
+        relaxed = bool(m) and float(np.max(x[P.ie.start:P.it.stop])) > RELAXED_FORCE
         return QPResult(q_next, q + x[P.ia], f_pred, 0, "solved", time.perf_counter() - t0, slack, iters,
-                        relaxed)
+                        relaxed, retry, infeasible)

@@ -63,6 +63,33 @@ def test_force_above_limit_is_reduced_through_the_slack():
     assert r.f_pred[0] < 40.0
 
 
+def test_a_force_the_model_says_no_step_can_hold_is_released_through_the_soft_rows():
+    """A rigid contact measured at 5 N while the impedance is loaded as for 40 N (the quasi-static
+    model then predicts about 40 N next tick whatever one step does, against a cap of
+    max(f, f_max) = 10 N): the hard rows have no solution. The QP still solves, in one solve,
+    says it used a soft row, and moves the command out of the contact by the full step of the
+    joints that carry it; a proxsuite PRIMAL_INFEASIBLE is impossible."""
+    q = ROBOT.home.copy()
+    q_cmd = q - ROBOT.stiffness ** -1 * _ju() * 40.0
+    r = qp().solve(q, q_cmd, q_cmd, [ContactTerm(_ju(), 5.0, 0.0)], 10.0)
+    assert r.status == 0 and r.relaxed and not r.retried and not r.infeasible
+    assert r.f_pred[0] > 10.0  # the model cannot do better in one step
+    step = r.q_cmd - q_cmd
+    carried = np.abs(_ju()) > 0
+    np.testing.assert_allclose(np.abs(step[carried]), STEP[carried], rtol=1e-6)
+    assert np.all(np.sign(step[carried]) == np.sign(_ju()[carried]))  # out of the contact
+
+
+def test_the_soft_rows_are_unused_when_the_hard_rows_can_be_met():
+    """The exact penalty: a contact at 8 N under its 10 N bound, pushed towards it; the soft rows
+    stay at zero and the prediction stops at the bound."""
+    solver = qp()
+    q = ROBOT.home.copy()
+    target = q - 0.3 * _ju() / np.linalg.norm(_ju())
+    r = solver.solve(q, q, target, [ContactTerm(_ju(), 8.0, 1.0 / 300.0)], 10.0)
+    assert r.status == 0 and not r.relaxed and r.slack < 1e-6 and r.f_pred[0] <= 10.0 + 1e-6
+
+
 def test_leaving_a_contact_is_allowed():
     solver = qp()
     q = ROBOT.home.copy()

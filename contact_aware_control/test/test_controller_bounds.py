@@ -41,12 +41,12 @@ def test_a_phantom_contact_far_above_the_bound_keeps_every_tick_cheap():
     assert np.all([np.isfinite(o.q_cmd).all() for o in outs])
     assert np.percentile(iters, 99) <= 20 and iters.max() <= 300, np.sort(iters)[-10:]
     assert all(o.clock_rate == -1.0 for o in outs[1:])  # far above the bound: the reference retreats
-    assert not any(o.result.relaxed for o in outs)  # one contact: the first solve is feasible
+    assert not any(o.result.infeasible for o in outs)
 
 
 def test_two_hundred_contradicting_contacts_cost_a_bounded_number_of_iterations():
     """200 random contacts (merged per link to 10) whose model contradicts itself: the first
-    solve is cut at its budget (20 / 10) and the relaxed retry at its own (50 / 20)."""
+    solve is cut at its budget (20 / 10) and the retry at its own (50 / 20)."""
     rng = np.random.default_rng(0)
     normals = rng.normal(size=(200, 3))
     normals /= np.linalg.norm(normals, axis=1)[:, None]
@@ -57,9 +57,11 @@ def test_two_hundred_contradicting_contacts_cost_a_bounded_number_of_iterations(
     iters = np.array([o.result.iterations for o in outs])
     assert iters.max() <= 20 * 11 + 50 * 21, iters.max()
     assert np.median(iters) <= 200, np.median(iters)
-    # the ticks that only the relaxed retry solved say so (the controller node counts them)
+    # the contradiction shows as soft rows in use (the controller node counts such ticks); the
+    # problem is always feasible, so no solve ends PRIMAL_INFEASIBLE
     relaxed = [o.result.relaxed for o in outs]
     assert any(relaxed) and all(o.result.status == 0 for o in outs if o.result.relaxed), sum(relaxed)
+    assert not any(o.result.infeasible for o in outs)
     assert np.all([np.isfinite(o.q_cmd).all() for o in outs])
     assert np.all(np.abs(np.diff([o.q_cmd for o in outs], axis=0)) <= ROBOT.dq_max * 1e-3 + 1e-12)
 

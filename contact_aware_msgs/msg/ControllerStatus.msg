@@ -20,6 +20,9 @@ float64 qp_solve_time       # s
 float64 tick_compute_time   # s, state in -> command out
 uint64 ticks
 uint64 late_ticks
-uint64 relaxed_ticks        # ticks whose first QP solve failed (e.g. PRIMAL_INFEASIBLE) and the
-                            # retry without f' >= 0 solved, since the node started
+# QP tick counts since the node started:
+uint64 relaxed_ticks        # solved with a soft row in use: the contact model contradicted the
+                            # hard rows f' >= 0 or f' <= max(f, f_max) (control_qp)
+uint64 retried_ticks        # the first solve did not succeed within its budget; the retry ran
+uint64 infeasible_ticks     # a solve ended PRIMAL_INFEASIBLE (the problem is always feasible)
 int8 qp_status
