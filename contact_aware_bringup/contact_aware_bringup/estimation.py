@@ -26,6 +26,9 @@ stiffness fitted over the centred window of the size (from ``ORACLE_WINDOWS``) t
 *for that sample in hindsight*. No causal estimator can do better than this from the same data
 with a window of those sizes; it shows how much of the truth's variation the data can follow.
 
+``--regression force`` and ``--variance sample`` replay the estimator with those options
+(``stiffness_estimation``; the defaults are the node's, ``compliance`` and ``mean``).
+
 ``--online`` judges instead the estimates the node published during the run (closed loop), and
 adds ``time_at_bound``: the share of the execution's ticks with a force at >= 0.9 f_max.
 """
@@ -41,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from contact_aware_common.robot_model import RobotModel
-from contact_aware_control.stiffness_estimation import StiffnessEstimator
+from contact_aware_control.stiffness_estimation import REGRESSIONS, VARIANCES, StiffnessEstimator
 from contact_aware_common import ros_interface as ri
 from contact_aware_common.config import load_robot
 
@@ -243,9 +246,16 @@ def main(argv=None):
     ap.add_argument("--oracle", action="store_true")
     ap.add_argument("--online", action="store_true",
                     help="judge the estimates recorded in the bags instead of replaying the estimator")
+    ap.add_argument("--regression", default="compliance", choices=REGRESSIONS,
+                    help="the replayed estimator's regression (stiffness_estimation)")
+    ap.add_argument("--variance", default="mean", choices=VARIANCES,
+                    help="the replayed estimator's variance: of the window's mean, or of one sample")
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
+    if a.online and (a.regression, a.variance) != ("compliance", "mean"):
+        ap.error("--regression and --variance set the replayed estimator; --online judges the recorded one")
     robot = load_robot(a.robot)
+    make = lambda: StiffnessEstimator(regression=a.regression, variance=a.variance)  # noqa: E731
     results = []
     for run in a.runs:
         bag = Path(run)
@@ -255,7 +265,7 @@ def main(argv=None):
         if a.online:
             f = online_figures(bag, a.min_force)
         else:
-            f = figures(replay(recorded_ticks(bag), robot), a.min_force, a.oracle)
+            f = figures(replay(recorded_ticks(bag), robot, make), a.min_force, a.oracle)
         f["run"] = str(run)
         results.append(f)
         line = " ".join(f"{k} {f[k]:.3g}" for k in ("band_samples", "within2", "median_ratio", "coverage",

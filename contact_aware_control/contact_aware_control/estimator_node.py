@@ -43,7 +43,8 @@ class EstimatorNode(Node):
         try:
             self.core = ContactEstimator(RobotModel(self.robot), self.source, StiffnessEstimator(
                 interval=gp("interval"), lam=gp("forgetting"), y_noise=gp("displacement_noise"),
-                f_noise=gp("force_noise"), match_radius=gp("match_radius")))
+                f_noise=gp("force_noise"), match_radius=gp("match_radius"), regression=gp("regression"),
+                variance=gp("variance")))
         except ValueError as e:
             raise ConfigError(str(e)) from None
         self.contacts = None

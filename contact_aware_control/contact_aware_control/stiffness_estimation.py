@@ -17,6 +17,22 @@ so per-contact regressions on them are confounded (each link's force also change
 other links' motion). The shared estimate is reset when the object's last contact disappears;
 contacts with an unknown object (empty name) have their own estimate, reset with the contact.
 
+Two options (``StiffnessEstimator(regression=..., variance=...)``, the estimator node's
+parameters of the same names), measured by replay in the README ("Stiffness estimation"):
+
+* ``regression="force"`` fits the force form ``phi = K y`` instead (:class:`Stiffness`), with
+  the excitation gate on its regressor ``|y|`` alone. Force changes that the contact's own
+  motion does not explain (the band's other contacts, its sliding, friction) are noise in
+  ``phi``: the force form averages them out, while the compliance form, whose regressor then
+  carries them, is biased stiff (its ``K = sum phi^2 / sum y phi`` is the force form's
+  ``sum y phi / sum y^2`` divided by the squared correlation of y and phi), and its gates on
+  ``|phi|`` and on the sign of ``y phi`` keep the samples whose noise adds to the force change,
+  a selection that biases it stiffer still.
+* ``variance="sample"`` reports the spread of one sample about the estimate, the variance of the
+  mean times the number of samples it averages, ``N = min(updates, 1 / (1 - lam))``, instead of
+  the variance of the window's mean: the true stiffness changes within the window (the wrap
+  geometry), so the interval that should hold it is that of one sample.
+
 A scalar Kalman filter on the force-form model (``phi = K y``: no windup through a relative
 random walk, a physical range, a reset per link, a variance from the noise model) was built and
 measured as a replacement (git history, commit 8b04713): its interval covered the truth 80 % of
@@ -31,6 +47,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+REGRESSIONS = ("compliance", "force")
+VARIANCES = ("mean", "sample")
+
+
+def _averaged(lam: float, updates: int, variance: str) -> float:
+    """The factor from the variance of the mean to the reported one: 1 (``"mean"``), or the
+    number of samples the forgetting averages, ``min(updates, 1 / (1 - lam))`` (``"sample"``)."""
+    if variance == "mean":
+        return 1.0
+    return float(updates) if lam >= 1.0 else min(float(updates), 1.0 / (1.0 - lam))
+
 
 @dataclass
 class Compliance:
@@ -38,6 +65,7 @@ class Compliance:
 
     lam: float = 0.98
     p0: float = 1e3              # prior inverse information of c (1/N^2): data dominate after a few samples
+    variance: str = "mean"       # VARIANCES: of the window's mean, or of one sample
     c: float = 0.0
     P: float = field(init=False)
     noise_var: float = 1e-10     # running estimate of the residual variance (m^2)
@@ -62,8 +90,16 @@ class Compliance:
 
     @property
     def compliance_variance(self) -> float:
-        """Cov(c) = sigma^2 P (P is the RLS inverse information, sigma^2 the residual variance)."""
-        return max(self.noise_var, 1e-14) * self.P
+        """Cov(c) = sigma^2 P (P is the RLS inverse information, sigma^2 the residual variance),
+        times the samples averaged for ``variance="sample"``."""
+        return max(self.noise_var, 1e-14) * self.P * _averaged(self.lam, self.updates, self.variance)
+
+    @staticmethod
+    def informative(y: float, phi: float, y_noise: float, f_noise: float) -> bool:
+        """The excitation gate (both increments above their noise) and sign consistency: y = c
+        phi with c >= 0 needs y phi > 0 (a force change against the motion is taken as chatter
+        or coupling, not stiffness)."""
+        return abs(y) > y_noise and abs(phi) > f_noise and y * phi > 0
 
     @property
     def stiffness_variance(self) -> float:
@@ -73,6 +109,53 @@ class Compliance:
         if self.c <= 1e-9:
             return math.inf
         return self.compliance_variance / self.c ** 4
+
+
+@dataclass
+class Stiffness:
+    """Scalar RLS on the force form phi = K y with forgetting (``regression="force"``).
+
+    Rigid (``inf``) before its first update and while the fit's slope is not positive (data
+    that contradict a spring are taken as the safe side); variance sigma^2 P (P the RLS inverse
+    information of K, sigma^2 the running variance of the force residual, from a prior of the
+    force noise), times the samples averaged for ``variance="sample"``."""
+
+    lam: float = 0.98
+    p0: float = 1e10             # prior inverse information of K ((N/m)^2 / N^2): a weak prior at K = 0
+    variance: str = "mean"
+    noise_var: float = 0.0025    # N^2
+    k: float = 0.0
+    P: float = field(init=False)
+    updates: int = 0
+
+    def __post_init__(self):
+        self.P = self.p0
+
+    def update(self, y: float, phi: float):
+        g = self.P * y / (self.lam + y * self.P * y)
+        r = phi - self.k * y
+        self.k += g * r
+        self.P = min((self.P - g * y * self.P) / self.lam, self.p0)
+        self.noise_var = 0.95 * self.noise_var + 0.05 * r * r
+        self.updates += 1
+
+    @property
+    def stiffness(self) -> float:
+        return self.k if self.updates and self.k > 0 else math.inf
+
+    @property
+    def stiffness_variance(self) -> float:
+        if self.updates == 0:
+            return math.nan
+        if not math.isfinite(self.stiffness):
+            return math.inf
+        return self.noise_var * self.P * _averaged(self.lam, self.updates, self.variance)
+
+    @staticmethod
+    def informative(y: float, phi: float, y_noise: float, f_noise: float) -> bool:
+        """The excitation gate on the regressor alone: the force's noise, whatever its sign, is
+        what the fit averages out (gating on it would select samples by their noise)."""
+        return abs(y) > y_noise
 
 
 def stiff_end(stiffness: float, variance: float, z: float) -> float:
@@ -89,7 +172,7 @@ class Track:
     link: str
     object: str
     position: np.ndarray
-    est: Compliance
+    est: Compliance | Stiffness
     hist_q: list = field(default_factory=list)
     hist_f: list = field(default_factory=list)
     age: int = 0
@@ -99,10 +182,22 @@ class StiffnessEstimator:
     """Keeps one RLS per contact track; call :meth:`update` once per tick."""
 
     def __init__(self, *, interval=10, lam=0.98, p0=1e3, y_noise=1e-4, f_noise=0.05,
-                 match_radius=0.05):
+                 match_radius=0.05, regression="compliance", variance="mean"):
+        """``p0``: the compliance form's prior (the force form has its own, ``Stiffness.p0``);
+        ``regression``: ``REGRESSIONS``; ``variance``: ``VARIANCES`` (module docstring)."""
+        if regression not in REGRESSIONS:
+            raise ValueError(f"regression must be one of {REGRESSIONS}, got '{regression}'")
+        if variance not in VARIANCES:
+            raise ValueError(f"variance must be one of {VARIANCES}, got '{variance}'")
         self.interval, self.lam, self.p0 = int(interval), lam, p0
         self.y_noise, self.f_noise, self.match_radius = y_noise, f_noise, match_radius
+        self.regression, self.variance = regression, variance
         self.tracks: list[Track] = []
+
+    def _new_estimate(self):
+        if self.regression == "force":
+            return Stiffness(self.lam, variance=self.variance, noise_var=self.f_noise ** 2)
+        return Compliance(self.lam, self.p0, self.variance)
 
     def _match(self, link, obj, pos, free):
         best, best_d = None, self.match_radius
@@ -119,7 +214,7 @@ class StiffnessEstimator:
             for t in live:
                 if t.object == obj:
                     return t.est
-        return Compliance(self.lam, self.p0)
+        return self._new_estimate()
 
     def update(self, q, contacts, Ju_of):
         """``contacts``: list of (link, object, position, force); ``Ju_of(i)`` -> reduced Jacobian
@@ -141,9 +236,7 @@ class StiffnessEstimator:
                 q0, f0 = t.hist_q.pop(0), t.hist_f.pop(0)
                 y = float(Ju_of(i) @ (q - q0))
                 phi = -(float(force) - f0)
-                # excitation gate, and sign consistency: y = c phi with c >= 0 needs y phi > 0
-                # (a force change against the motion is chatter or coupling, not stiffness)
-                if abs(y) > self.y_noise and abs(phi) > self.f_noise and y * phi > 0:
+                if t.est.informative(y, phi, self.y_noise, self.f_noise):
                     t.est.update(y, phi)
             t.age += 1
             new_tracks.append(t)
