@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from contact_aware_control.contact_measurement import measure_forces
-from contact_aware_control.stiffness_estimation import Compliance, StiffnessEstimator, stiff_end
+from contact_aware_control.stiffness_estimation import Compliance, Stiffness, StiffnessEstimator, stiff_end
 from contact_aware_common.robot_model import RobotModel
 from contact_aware_common.config import load_robot, load_scene
 from franka_sim_bridge.simulator import FrankaSim
@@ -153,3 +153,67 @@ def test_stiff_end():
     assert math.isinf(stiff_end(300.0, math.inf, 2.0))
     assert math.isinf(stiff_end(300.0, math.nan, 2.0))
     assert stiff_end(300.0, 0.0, 2.0) == 300.0
+
+
+def _in_and_out(est, k_of_t, disturbance, steps=4000, noise=0.02):
+    """A band contact pressed 5-15 mm in and out (0.8 s period) with the true stiffness
+    ``k_of_t(t)``, plus force changes its motion does not explain (``disturbance(t)``, N: the
+    band's other contacts, its sliding) and noise. Returns [(truth, estimate, variance)] after
+    the first second."""
+    rng = np.random.default_rng(1)
+    direction = -JU / (JU @ JU)
+    f, depth_prev, out = 0.0, 0.01, []
+    for i in range(steps):
+        t = 1e-3 * i
+        depth = 0.01 + 0.005 * math.sin(2 * math.pi * t / 0.8)
+        f += k_of_t(t) * (depth - depth_prev)
+        depth_prev = depth
+        measured = f + disturbance(t) + rng.normal(0, noise)
+        (k, var), = est.update(ROBOT.home + direction * depth, [("panda_link5", "band", np.zeros(3), measured)],
+                               lambda i: JU)
+        if t > 1.0:
+            out.append((k_of_t(t), k, var))
+    return np.array(out)
+
+
+def _unexplained(t):
+    return 0.3 * math.sin(2 * math.pi * t / 0.13)
+
+
+def test_the_force_form_follows_the_stiffness_where_unexplained_force_changes_make_the_compliance_form_stiff():
+    """Force changes that the contact's motion does not explain are noise in the compliance
+    form's regressor (and its gates select samples by that noise): it runs about twice too stiff
+    here, while the force form, whose regressor is the motion, stays on the truth."""
+    k_true = lambda t: 300.0  # noqa: E731
+    comp = _in_and_out(StiffnessEstimator(), k_true, _unexplained)
+    force = _in_and_out(StiffnessEstimator(regression="force"), k_true, _unexplained)
+    assert np.median(comp[:, 1] / comp[:, 0]) > 1.5
+    assert 0.9 < np.median(force[:, 1] / force[:, 0]) < 1.1
+
+
+def test_the_sample_variance_covers_a_stiffness_that_changes_within_the_window():
+    """The true stiffness swings between 150 and 450 N/m (2 s period): the window's estimate
+    lags it, so the interval of the window's mean misses it; the interval of one sample, the
+    mean's variance times the samples averaged (1 / (1 - lam) = 50), holds it."""
+    k_true = lambda t: 300.0 * (1 + 0.5 * math.sin(2 * math.pi * t / 2.0))  # noqa: E731
+    cover = {}
+    for variance in ("mean", "sample"):
+        r = _in_and_out(StiffnessEstimator(regression="force", variance=variance), k_true, lambda t: 0.0)
+        ok = np.isfinite(r[:, 1])
+        cover[variance] = np.mean(np.abs(r[ok, 1] - r[ok, 0]) <= 2 * np.sqrt(r[ok, 2]))
+    assert cover["sample"] > 0.9 and cover["mean"] < 0.8, cover
+
+
+def test_the_force_form_starts_rigid_and_takes_a_contradicting_fit_as_rigid():
+    est = Stiffness()
+    assert math.isinf(est.stiffness) and math.isnan(est.stiffness_variance)
+    for _ in range(20):
+        est.update(1e-3, -0.5)  # the force falls as the contact is pressed: no spring
+    assert math.isinf(est.stiffness) and math.isinf(est.stiffness_variance)
+
+
+def test_unknown_estimator_options_are_refused():
+    with pytest.raises(ValueError, match="regression"):
+        StiffnessEstimator(regression="kalman")
+    with pytest.raises(ValueError, match="variance"):
+        StiffnessEstimator(variance="robust")
