@@ -42,6 +42,7 @@ ensure_local_discovery()
 
 from contact_aware_common import ros_interface as ri  # noqa: E402
 from contact_aware_common.config import ConfigError, load_params_file, load_scene  # noqa: E402
+from contact_aware_control.stiffness_estimation import REGRESSIONS, VARIANCES  # noqa: E402
 from contact_aware_common.parameters import effective  # noqa: E402
 
 from .bag import holds_bag  # noqa: E402
@@ -203,6 +204,13 @@ def stiffness_confidence_error(z) -> str:
     return ""
 
 
+def estimator_overrides(a) -> dict:
+    """The stiffness estimator's parameters that ``--stiffness-regression`` and
+    ``--stiffness-variance`` set (only those given)."""
+    return {name: value for name, value in (("regression", a.stiffness_regression),
+                                            ("variance", a.stiffness_variance)) if value is not None}
+
+
 def start_processes(a, scene, run_dir):
     """Every node gets the parameters file and, as -p overrides, only what the options set."""
     sim_time = a.mode == "lockstep"
@@ -225,7 +233,8 @@ def start_processes(a, scene, run_dir):
                                           ("stiffness_confidence", a.stiffness_confidence)) if value is not None}
     procs += start_stack(a.scene_option, mode=a.mode, law=a.law_option, force_limit=a.force_limit_option,
                          log_dir=run_dir, sim_params=frames, params_file=a.params_path, sensing=a.sensing,
-                         container=a.container, controller_params=cp or None)
+                         container=a.container, controller_params=cp or None,
+                         estimator_params=estimator_overrides(a) or None)
     return procs
 
 
@@ -385,6 +394,12 @@ def main(argv=None):
     ap.add_argument("--stiffness-confidence", type=float, default=None,
                     help="z of the stiff end K + z sd(K) with which the QP bounds a contact's force (0: the "
                          "estimate itself); default: the parameters file's")
+    ap.add_argument("--stiffness-regression", default=None, choices=list(REGRESSIONS),
+                    help="the stiffness estimator's regression (compliance: the paper's RLS form; force: RLS on the "
+                         "force change); default: the parameters file's")
+    ap.add_argument("--stiffness-variance", default=None, choices=list(VARIANCES),
+                    help="the stiffness estimator's variance (mean: of the window's estimate; sample: of one sample); "
+                         "default: the parameters file's")
     ap.add_argument("--law", default=None, choices=["qp", "plain", "nullspace"],
                     help="control law (plain: joint impedance tracking, the baseline)")
     ap.add_argument("--frame-period", type=float, default=1.0,

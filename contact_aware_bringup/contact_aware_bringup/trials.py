@@ -55,7 +55,8 @@ import yaml
 
 from contact_aware_common import ros_interface as ri
 from .demo import stiffness_confidence_error
-from contact_aware_common.config import load_params_file, load_robot, load_scene, resolve_config_file
+from contact_aware_control.stiffness_estimation import REGRESSIONS, VARIANCES
+from contact_aware_common.config import ConfigError, load_params_file, load_robot, load_scene, resolve_config_file
 from contact_aware_common.parameters import effective
 
 from .bag import holds_bag
@@ -376,7 +377,9 @@ def write_outputs(rows, out: Path, args) -> dict:
     laws = sorted({r["law"] for r in rows})
     tot = {law: totals([r for r in rows if r["law"] == law]) for law in laws}
     doc = {"seed": args.seed, "n": args.n, "ranges": RANGES,
-           "stiffness_confidence": getattr(args, "stiffness_confidence", None), "totals": tot, "runs": rows}
+           "stiffness_confidence": getattr(args, "stiffness_confidence", None),
+           **{k: getattr(args, k, None) for k in ("stiffness_regression", "stiffness_variance", "params_file")},
+           "totals": tot, "runs": rows}
     (out / "trials.json").write_text(json.dumps(doc, indent=1, default=float))
     with open(out / "trials.csv", "w", newline="") as f:
         w = csv.writer(f)
@@ -459,6 +462,13 @@ def main(argv=None):
     ap.add_argument("--stiffness-confidence", type=float, default=None,
                     help="the demo's: z of the stiff end K + z sd(K) with which the QP bounds a contact's force "
                          "(0: the estimate itself); default: the parameters file's")
+    ap.add_argument("--stiffness-regression", default=None, choices=list(REGRESSIONS),
+                    help="the demo's: the stiffness estimator's regression; default: the parameters file's")
+    ap.add_argument("--stiffness-variance", default=None, choices=list(VARIANCES),
+                    help="the demo's: the stiffness estimator's variance; default: the parameters file's")
+    ap.add_argument("--params-file", default=None,
+                    help="the demo's: the parameters file every node gets (a name in config/params/ or a path); "
+                         "default: the demo's (stowing)")
     ap.add_argument("--ranges", action="store_true", help="print the sampling ranges and exit")
     a = ap.parse_args(argv)
     if a.ranges:
@@ -469,6 +479,15 @@ def main(argv=None):
     if why := stiffness_confidence_error(a.stiffness_confidence):
         ap.error(why)
     demo_args = () if a.stiffness_confidence is None else ("--stiffness-confidence", str(a.stiffness_confidence))
+    for name in ("stiffness_regression", "stiffness_variance"):
+        if getattr(a, name) is not None:
+            demo_args += (f"--{name.replace('_', '-')}", getattr(a, name))
+    if a.params_file is not None:  # refused here rather than by every run's demo
+        try:
+            params_path, _ = load_params_file(a.params_file)
+        except ConfigError as e:
+            ap.error(f"--params-file: {e}")
+        demo_args += ("--params-file", str(params_path))
     try:
         only = {int(x) for x in a.only.split(",") if x.strip()}
     except ValueError:
@@ -498,6 +517,8 @@ def main(argv=None):
     print(f"[trials] {len(variants)} variants of scene {base_scene.name} (seed {a.seed}), law {', '.join(laws)}, "
           f"sensing {a.sensing}"
           + ("" if a.stiffness_confidence is None else f", stiffness confidence z = {a.stiffness_confidence:g}")
+          + "".join(f", {name.replace('_', ' ')} {getattr(a, name)}" for name in
+                    ("stiffness_regression", "stiffness_variance", "params_file") if getattr(a, name) is not None)
           + "; "
           f"output {out}", flush=True)
     rows = []
