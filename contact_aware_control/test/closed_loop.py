@@ -14,6 +14,7 @@ from pathlib import Path
 
 from contact_aware_control.contact_estimation import ContactEstimator, MeasuredContact
 from contact_aware_control.controller import ContactInput, ControllerCore
+from contact_aware_control.stiffness_estimation import StiffnessEstimator
 from contact_aware_control.goal_monitor import GoalMonitor, MonitorConfig, Outcome
 from contact_aware_control.trajectory import JointTrajectory
 from contact_aware_common.config import load_robot, load_scene
@@ -42,11 +43,12 @@ def make_sim(scene, q_init=None):
 
 
 def run(sim, times, points, *, law="qp", f_max=8.0, extra_ticks=1500, delay=1,
-        monitor: MonitorConfig = MonitorConfig(), stop_at_outcome=False, **kw) -> Run:
+        monitor: MonitorConfig = MonitorConfig(), stop_at_outcome=False, estimator: dict | None = None, **kw) -> Run:
     """``stop_at_outcome``: when the goal monitor ends the goal, the core stops tracking and
-    holds, as the controller node does (else the trajectory is tracked to the end)."""
+    holds, as the controller node does (else the trajectory is tracked to the end);
+    ``estimator``: the stiffness estimator's options (``StiffnessEstimator``'s keywords)."""
     ctl = ControllerCore(sim.robot, law=law, f_max=f_max, **kw)
-    est = ContactEstimator(ctl.model)
+    est = ContactEstimator(ctl.model, estimator=StiffnessEstimator(**(estimator or {})))
     traj = JointTrajectory(times, points)
     ctl.start(traj, sim.time)
     goal = GoalMonitor(traj.goal, traj.duration, f_max, sim.q, sim.time, monitor)

@@ -24,6 +24,18 @@ def test_soft_contact_force_bounded_where_plain_tracking_exceeds():
     assert plain.peak("band") > 3 * f_max
 
 
+@pytest.mark.parametrize("variance", ["mean", "sample"])
+def test_the_force_form_estimator_keeps_the_band_push_under_the_bound(variance):
+    """The estimator's force form is not biased stiff as the default compliance form is; the
+    band push stays under the bound with it too (the Kalman filter once built on the same form
+    trailed below the truth and peaked at 9.3 N here)."""
+    f_max = 8.0
+    sim = make_sim("band_push")
+    a, b = sweep(1.0, sim)
+    qp = run(sim, [0.0, 2.0], [a, b], f_max=f_max, estimator={"regression": "force", "variance": variance})
+    assert 0.8 * f_max < qp.peak("band") < 1.1 * f_max
+
+
 def test_free_space_tracking_error_small_at_steady_state():
     sim = make_sim("stowing")
     a = sim.robot.home.copy()
