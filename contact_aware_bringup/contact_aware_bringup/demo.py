@@ -12,7 +12,8 @@ end-effector error), and writes the report of the bag.
 The nodes' configuration is the parameters file (``config/params/stowing.yaml``, passed to
 every node with ``--params-file``); the options that set node parameters (``--scene``,
 ``--force-limit``, ``--law``, ``--velocity-scale``, ``--collision-margin``,
-``--impact-distance``) are passed as overrides only when given.
+``--impact-distance``, ``--stiffness-confidence``, ``--stiffness-regression``,
+``--stiffness-variance``) are passed as overrides only when given.
 
 Everything of a run goes to one directory, which is a rosbag2 bag directory
 (``<name>_0.mcap`` and ``metadata.yaml``, see ``bag``), with ``summary.json``, ``report/`` (PNG
