@@ -205,6 +205,17 @@ def stiffness_confidence_error(z) -> str:
     return ""
 
 
+def add_estimator_options(ap, prefix=""):
+    """``--stiffness-regression`` and ``--stiffness-variance``: the demo's, and the trials' that
+    pass them on (``prefix`` begins their help)."""
+    ap.add_argument("--stiffness-regression", default=None, choices=list(REGRESSIONS),
+                    help=prefix + "the stiffness estimator's regression (compliance: the paper's RLS form; force: "
+                                  "RLS on the force change); default: the parameters file's")
+    ap.add_argument("--stiffness-variance", default=None, choices=list(VARIANCES),
+                    help=prefix + "the stiffness estimator's variance (mean: of the window's estimate; sample: of "
+                                  "one sample); default: the parameters file's")
+
+
 def estimator_overrides(a) -> dict:
     """The stiffness estimator's parameters that ``--stiffness-regression`` and
     ``--stiffness-variance`` set (only those given)."""
@@ -395,12 +406,7 @@ def main(argv=None):
     ap.add_argument("--stiffness-confidence", type=float, default=None,
                     help="z of the stiff end K + z sd(K) with which the QP bounds a contact's force (0: the "
                          "estimate itself); default: the parameters file's")
-    ap.add_argument("--stiffness-regression", default=None, choices=list(REGRESSIONS),
-                    help="the stiffness estimator's regression (compliance: the paper's RLS form; force: RLS on the "
-                         "force change); default: the parameters file's")
-    ap.add_argument("--stiffness-variance", default=None, choices=list(VARIANCES),
-                    help="the stiffness estimator's variance (mean: of the window's estimate; sample: of one sample); "
-                         "default: the parameters file's")
+    add_estimator_options(ap)
     ap.add_argument("--law", default=None, choices=["qp", "plain", "nullspace"],
                     help="control law (plain: joint impedance tracking, the baseline)")
     ap.add_argument("--frame-period", type=float, default=1.0,

@@ -54,8 +54,7 @@ import numpy as np
 import yaml
 
 from contact_aware_common import ros_interface as ri
-from .demo import stiffness_confidence_error
-from contact_aware_control.stiffness_estimation import REGRESSIONS, VARIANCES
+from .demo import add_estimator_options, stiffness_confidence_error
 from contact_aware_common.config import ConfigError, load_params_file, load_robot, load_scene, resolve_config_file
 from contact_aware_common.parameters import effective
 
@@ -462,10 +461,7 @@ def main(argv=None):
     ap.add_argument("--stiffness-confidence", type=float, default=None,
                     help="the demo's: z of the stiff end K + z sd(K) with which the QP bounds a contact's force "
                          "(0: the estimate itself); default: the parameters file's")
-    ap.add_argument("--stiffness-regression", default=None, choices=list(REGRESSIONS),
-                    help="the demo's: the stiffness estimator's regression; default: the parameters file's")
-    ap.add_argument("--stiffness-variance", default=None, choices=list(VARIANCES),
-                    help="the demo's: the stiffness estimator's variance; default: the parameters file's")
+    add_estimator_options(ap, "the demo's: ")
     ap.add_argument("--params-file", default=None,
                     help="the demo's: the parameters file every node gets (a name in config/params/ or a path); "
                          "default: the demo's (stowing)")
