@@ -48,6 +48,15 @@ every tick (once per problem shape: the Hessian, the impedance's ``Kq`` blocks, 
 rows), the piece itself those of the tick. :meth:`ContactAwareQP.solve` assembles them and
 solves, warm-started from the previous tick's solution when the problem's shape (contacts,
 load-bound rows, impact rows) did not change.
+
+A warm start takes the last tick's primal and dual solution but restarts proxsuite's proximal
+parameters (``mu_eq``, ``mu_in``) from their defaults. Otherwise proxsuite goes on from those the
+last solve ended with, which its augmented Lagrangian adapted to that problem; on some ticks the
+solve then ran out of its budget, and the cold retry (which drops the impact rows) solved the
+same problem in 9-18 iterations. Measured ROS-free on ``test_closed_loop_core``'s scenes, ticks
+retried without the reset -> with it: band push 7 -> 1 of 3500 (the estimator's force form 8 ->
+0 with the mean variance, 8 -> 2-3 with the sample variance), rigid contact 2 -> 0 of 9000; the
+most iterations of a tick 220 -> 87.
 """
 from __future__ import annotations
 
@@ -339,6 +348,10 @@ class ContactAwareQP:
         self._warm: dict[tuple, bool] = {}
         self._guess: dict[tuple, object] = {}     # each solver's initial-guess setting
         self._budget_of: dict[tuple, bool] = {}   # and its budget (True: the retry's)
+        # proxsuite's initial proximal parameters, restored on every warm start: a warm start
+        # otherwise goes on from the last solve's, shrunk as it converged (``solve``)
+        defaults = proxsuite.proxqp.dense.QP(1, 0, 0).settings
+        self.mu_eq, self.mu_in = float(defaults.default_mu_eq), float(defaults.default_mu_in)
 
     def _new_solver(self, P):
         qp = proxsuite.proxqp.dense.QP(P.nx, P.A.shape[0], P.C.shape[0])
@@ -461,7 +474,8 @@ class ContactAwareQP:
             self._assemble(P, q, q_cmd, q_ref, Ju, f, compliance, bound, groups, retry, lo, hi, impact)
             if self._warm[shape] and not retry:
                 self._set_guess(shape, qp, proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
-                qp.update(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
+                # the last solution as the start, the proximal parameters from their defaults
+                qp.update(P.H, P.g, P.A, P.b, P.C, P.l, P.u, mu_eq=self.mu_eq, mu_in=self.mu_in)
             else:
                 self._set_guess(shape, qp, proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS)
                 qp.init(P.H, P.g, P.A, P.b, P.C, P.l, P.u)

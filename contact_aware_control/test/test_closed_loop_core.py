@@ -34,6 +34,15 @@ def test_the_force_form_estimator_keeps_the_band_push_under_the_bound(variance):
     a, b = sweep(1.0, sim)
     qp = run(sim, [0.0, 2.0], [a, b], f_max=f_max, estimator={"regression": "force", "variance": variance})
     assert 0.8 * f_max < qp.peak("band") < 1.1 * f_max
+    assert retried_ticks(qp) <= len(qp.results) / 1000
+
+
+def retried_ticks(r) -> int:
+    """Ticks whose first (warm-started) QP solve did not succeed within its budget (the retry
+    drops the impact rows). With the proximal parameters carried over from the last solve: 8 of
+    3500 in the band push with the force form (either variance), 2 at the rigid contact; with
+    them restarted (``ContactAwareQP.solve``) 0-3 and 0."""
+    return sum(res.retried for _, res in r.results)
 
 
 def test_free_space_tracking_error_small_at_steady_state():
@@ -78,6 +87,7 @@ def test_rigid_contact_bounded_settles_and_moves_on():
     r = run(sim, [0.0, 6.0], [start, goal], f_max=f_max, extra_ticks=3000)
     cab = r.peak("cabinet/")
     assert cab > 0.8 * f_max and cab < 1.1 * f_max
+    assert not retried_ticks(r)
     # settles at the wall without oscillation while the reference would go on behind it
     hold = [max((f for (l, o), f in d.items() if o.startswith("cabinet/")), default=0.0) for d in r.forces[6500:9000]]
     assert min(hold) > 0.8 * f_max and np.std(hold) < 0.03 * f_max
