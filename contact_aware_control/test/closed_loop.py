@@ -28,7 +28,7 @@ class Run:
     forces: list = field(default_factory=list)        # per tick: {(link, object): force}
     q: list = field(default_factory=list)
     q_ref: list = field(default_factory=list)
-    estimates: list = field(default_factory=list)     # per tick: {(link, object): stiffness}
+    estimates: list = field(default_factory=list)     # per tick: {(link, object): stiffness given the controller}
     statuses: list = field(default_factory=list)
     results: list = field(default_factory=list)      # per tick: (contacts seen, QP result)
     outcome: Outcome | None = None                   # the goal monitor's verdict, when it ended
@@ -43,10 +43,13 @@ def make_sim(scene, q_init=None):
 
 
 def run(sim, times, points, *, law="qp", f_max=8.0, extra_ticks=1500, delay=1,
-        monitor: MonitorConfig = MonitorConfig(), stop_at_outcome=False, estimator: dict | None = None, **kw) -> Run:
+        monitor: MonitorConfig = MonitorConfig(), stop_at_outcome=False, estimator: dict | None = None,
+        estimate=None, **kw) -> Run:
     """``stop_at_outcome``: when the goal monitor ends the goal, the core stops tracking and
     holds, as the controller node does (else the trajectory is tracked to the end);
-    ``estimator``: the stiffness estimator's options (``StiffnessEstimator``'s keywords)."""
+    ``estimator``: the stiffness estimator's options (``StiffnessEstimator``'s keywords);
+    ``estimate``: ``(true stiffness, estimate, variance) -> (stiffness, variance)``, what the
+    controller is given instead of the estimator's output (an estimate of known error)."""
     ctl = ControllerCore(sim.robot, law=law, f_max=f_max, **kw)
     est = ContactEstimator(ctl.model, estimator=StiffnessEstimator(**(estimator or {})))
     traj = JointTrajectory(times, points)
@@ -59,8 +62,10 @@ def run(sim, times, points, *, law="qp", f_max=8.0, extra_ticks=1500, delay=1,
         gt = sim.contacts()
         ests = est.update(q, [MeasuredContact(c.link, c.object, c.position, c.normal, c.force) for c in gt])
         seen = [(gt[e.index], e) for e in ests]
-        hist.append(([ContactInput(c.link, c.position, c.normal, e.force, e.stiffness, c.object, e.variance)
-                      for c, e in seen], t))
+        given = [(e.stiffness, e.variance) if estimate is None else estimate(c.stiffness, e.stiffness, e.variance)
+                 for c, e in seen]
+        hist.append(([ContactInput(c.link, c.position, c.normal, e.force, k, c.object, v)
+                      for (c, e), (k, v) in zip(seen, given)], t))
         contacts, t_c = hist[max(0, len(hist) - 1 - delay)]
         res = ctl.tick(t, q, contacts, contacts_time=t_c)
         if out.outcome is None:
@@ -70,7 +75,7 @@ def run(sim, times, points, *, law="qp", f_max=8.0, extra_ticks=1500, delay=1,
         sim.set_command(res.q_cmd)
         sim.step()
         out.forces.append({(c.link, c.object): c.force for c in sim.contacts()})
-        out.estimates.append({(c.link, c.object): e.stiffness for c, e in seen})
+        out.estimates.append({(c.link, c.object): k for (c, _), (k, _) in zip(seen, given)})
         out.q.append(sim.q)
         out.q_ref.append(res.q_ref)
         out.statuses.append(res.result.status)

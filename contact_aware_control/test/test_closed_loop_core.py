@@ -1,4 +1,6 @@
 """Closed-loop behaviour of the controller core on the real MuJoCo physics (no ROS)."""
+import math
+
 import numpy as np
 import pytest
 
@@ -35,6 +37,20 @@ def test_the_force_form_estimator_keeps_the_band_push_under_the_bound(variance):
     qp = run(sim, [0.0, 2.0], [a, b], f_max=f_max, estimator={"regression": "force", "variance": variance})
     assert 0.8 * f_max < qp.peak("band") < 1.1 * f_max
     assert retried_ticks(qp) <= len(qp.results) / 1000
+
+
+def test_an_estimate_five_times_too_soft_on_the_point_estimate_keeps_the_band_push_under_the_bound():
+    """The QP measures the force again every tick, so an error of the stiffness enters the
+    force bound only through one tick's predicted increment (and the increment that brings a
+    delayed measurement forward): the band push on the point estimate (z = 0) of a stiffness
+    five times below the truth stays under the bound."""
+    f_max = 8.0
+    sim = make_sim("band_push")
+    a, b = sweep(1.0, sim)
+    soft = run(sim, [0.0, 2.0], [a, b], f_max=f_max, stiffness_confidence=0.0,
+               estimate=lambda k, *_: (k / 5.0, 0.0) if math.isfinite(k) and k > 0 else (math.inf, math.inf))
+    assert any(math.isfinite(k) for d in soft.estimates for k in d.values())  # the soft estimate was used
+    assert 0.7 * f_max < soft.peak("band") < 1.1 * f_max
 
 
 def retried_ticks(r) -> int:
