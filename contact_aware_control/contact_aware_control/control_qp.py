@@ -348,8 +348,8 @@ class ContactAwareQP:
         self._warm: dict[tuple, bool] = {}
         self._guess: dict[tuple, object] = {}     # each solver's initial-guess setting
         self._budget_of: dict[tuple, bool] = {}   # and its budget (True: the retry's)
-        # proxsuite's initial proximal parameters, restored on every warm start: a warm start
-        # otherwise goes on from the last solve's, shrunk as it converged (``solve``)
+        # proxsuite's initial proximal parameters, restored on every warm start (otherwise it
+        # goes on from those the last solve ended with; module docstring)
         defaults = proxsuite.proxqp.dense.QP(1, 0, 0).settings
         self.mu_eq, self.mu_in = float(defaults.default_mu_eq), float(defaults.default_mu_in)
 
