@@ -55,6 +55,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 from scipy.linalg.lapack import dposv
 from scipy.optimize import nnls
 
@@ -128,7 +129,7 @@ class ContactLocalizer:
     def __init__(self, robot: RobotConfig, scene: SceneConfig, model: RobotModel | None = None, *,
                  candidate_distance=0.04, refresh_states=10, force_threshold=1.0, detection_torque=0.5,
                  regularization=1e-3, tare_states=300, bias_time_constant=5.0, period=1e-3,
-                 cone_angle=0.5, prune_torque=0.5):
+                 cone_angle=0.5, prune_torque=0.5, merge_rigid_links=True):
         self.robot, self.scene = robot, scene
         self.model = model or RobotModel(robot)
         self.surface = RobotSurface(robot, self.model)
@@ -143,6 +144,7 @@ class ContactLocalizer:
         self.cone_angle = float(cone_angle)
         self.prune_torque = float(prune_torque)
         self.band_links = set(robot.band_contact_links)
+        self.reported_link = self._rigid_band_links() if merge_rigid_links else {}
         self.tare_states = int(tare_states)
         self.bias_gain = min(1.0, float(period) / float(bias_time_constant))
         T = scene.cabinet_transform(with_error=False)  # the nominal cabinet: the real pose is unknown
@@ -163,6 +165,21 @@ class ContactLocalizer:
         self._states = 0
         self.refreshes = 0
         self.residual_norm = 0.0
+
+    def _rigid_band_links(self) -> dict[str, str]:
+        """Step 5: each link outside ``band_contact_links`` that moves rigidly with links inside
+        it (the same parent joint in the robot description: the fingers, with link 7 and the
+        hand behind joint 7) -> the nearest of those (its frame's origin nearest in the joint's
+        frame: the hand)."""
+        frames = [f for f in self.model.model.frames if f.type == pin.FrameType.BODY]
+        out = {}
+        for f in frames:
+            if f.name in self.band_links:
+                continue
+            mates = [g for g in frames if g.name in self.band_links and g.parentJoint == f.parentJoint]
+            if mates:
+                out[f.name] = min(mates, key=lambda g: np.linalg.norm(g.placement.translation - f.placement.translation)).name
+        return out
 
     # ---------------------------------------------------------------- bias
     @property
@@ -306,7 +323,8 @@ class ContactLocalizer:
         self.residual_norm = float(np.linalg.norm(A @ f - r))
         F = np.add.reduceat(f[:, None] * S.directions, S.bounds[:-1], axis=0)  # the resultant on each link
         norms = np.linalg.norm(F, axis=1)
-        out = [LocalizedContact(c.link, c.object, P[i], F[i] / norms[i], float(norms[i]))
+        out = [LocalizedContact(self.reported_link.get(c.link, c.link) if S.unlikely[i] else c.link,
+                                c.object, P[i], F[i] / norms[i], float(norms[i]))
                for i, c in enumerate(cands) if norms[i] >= self.force_threshold]
         self._decide_sides(cands, norms.tolist())
         return out

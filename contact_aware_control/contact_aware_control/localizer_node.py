@@ -125,7 +125,8 @@ class LocalizerNode(Node):
             self.core = ContactLocalizer(
                 self.robot, scene, candidate_distance=v.candidate_distance, refresh_states=v.refresh_states,
                 force_threshold=v.force_threshold, detection_torque=v.detection_torque,
-                regularization=v.regularization, cone_angle=v.cone_angle, prune_torque=v.prune_torque, tare_states=v.tare_states,
+                regularization=v.regularization, cone_angle=v.cone_angle, prune_torque=v.prune_torque,
+                merge_rigid_links=v.merge_rigid_links, tare_states=v.tare_states,
                 bias_time_constant=v.bias_time_constant)
         except ValueError as e:
             raise ConfigError(str(e)) from None

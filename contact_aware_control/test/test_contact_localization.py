@@ -125,12 +125,33 @@ def test_a_hand_contact_on_a_band_is_not_split_onto_a_finger_the_torques_cannot_
     found = {}
     for prune in (0.5, 0.0):
         loc, pts = _two_candidate_localizer(["panda_hand", "panda_leftfinger"], ["band_low", "band_low"],
-                                            [n, n], q, prune_torque=prune)
+                                            [n, n], q, prune_torque=prune, merge_rigid_links=False)
         tau = _torque(loc, q, "panda_hand", pts[0], n, 8.0) + 0.05 * np.sin(np.arange(7))  # 8 N, sensor noise
         found[prune] = {c.link: c.force for c in loc.update(q, tau)}
     assert "panda_leftfinger" not in found[0.5], found
     assert abs(found[0.5]["panda_hand"] - 8.0) < 0.8, found
     assert found[0.0].get("panda_leftfinger", 0.0) >= 1.0, found  # what the pruning removes
+
+
+def test_a_finger_band_contact_is_reported_on_the_hand_it_moves_rigidly_with():
+    """Step 5: a band contact that only a finger's candidate explains (here the only candidate
+    besides link 4) is published on the hand, the link of ``band_contact_links`` behind the same
+    joint, at the finger's point and with its force; without the merge it stays the finger's. A
+    finger's contact on a cabinet part keeps the finger's name."""
+    robot = load_robot("panda")
+    q = robot.home.copy()
+    n = [0.0, -1.0, 0.3]
+    for merge in (True, False):
+        loc, pts = _two_candidate_localizer(["panda_link4", "panda_leftfinger"], ["band_high", "band_low"],
+                                            [[1.0, 0.0, 0.0], n], q, merge_rigid_links=merge)
+        found = loc.update(q, _torque(loc, q, "panda_leftfinger", pts[1], n, 4.0))
+        assert len(found) == 1 and abs(found[0].force - 4.0) < 0.4, found
+        assert found[0].link == ("panda_hand" if merge else "panda_leftfinger"), found
+        assert np.linalg.norm(found[0].position - pts[1]) < 1e-9
+    loc, pts = _two_candidate_localizer(["panda_link4", "panda_leftfinger"], ["band_high", "cabinet/bay_floor"],
+                                        [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], q)
+    found = loc.update(q, _torque(loc, q, "panda_leftfinger", pts[1], [0.0, 0.0, 1.0], 4.0))
+    assert [c.link for c in found] == ["panda_leftfinger"], found
 
 
 def test_pruning_keeps_two_contacts_the_torques_tell_apart():
