@@ -43,6 +43,13 @@ and the normal force f_i).
 4. **Bias.** ``b`` is the mean of the first ``tare_states`` torques (the robot at rest, nothing
    within reach: a tare as on the robot), then tracked while no candidate exists (the arm in
    free space) by a first-order filter of time constant ``bias_time_constant``.
+5. **The name of a finger's band contact** (``merge_rigid_links``). A band contact that stays on
+   a finger after step 3 is published on the link of ``band_contact_links`` it moves rigidly
+   with (``_rigid_band_links``: the same parent joint, the hand), at the finger's point, with
+   its force. The point and the force are what the torques tell; the name only sets the
+   controller's bound (f_max, not ``restricted_link_force``), and from torques it is a guess:
+   the planner keeps the fingers off the bands, so the hand is the likelier. With it, a finger
+   that really presses a band is bounded at f_max like the hand, not at the restricted 2 N.
 
 What this does not do: a contact on a surface the scene does not model (an unexpected object)
 has no candidate; its torque is left in the residual (``residual_norm``) and mis-assigned to
