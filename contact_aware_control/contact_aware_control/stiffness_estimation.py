@@ -167,7 +167,7 @@ def stiff_end(stiffness: float, variance: float, z: float) -> float:
     return stiffness + z * math.sqrt(max(variance, 0.0))
 
 
-@dataclass
+@dataclass(eq=False)  # a track is one contact's history: the same track, not equal fields (``free.remove``)
 class Track:
     link: str
     object: str

@@ -81,6 +81,20 @@ def test_association_by_link_object_and_proximity():
     assert est.tracks[0] is not t  # too far: a new contact
 
 
+def test_two_contacts_of_one_link_on_one_object_keep_their_tracks():
+    """Two contacts on the same link and band, 10 cm apart (the contact localiser publishes a
+    finger's band contact on the hand beside the hand's own), listed in either order: each keeps
+    its track from tick to tick, and they share the band's estimate."""
+    est = StiffnessEstimator(match_radius=0.05)
+    a, b = ("panda_hand", "band_low", np.zeros(3), 1.0), ("panda_hand", "band_low", np.array([0.1, 0.0, 0.0]), 2.0)
+    est.update(ROBOT.home, [a, b], lambda i: JU)
+    ta, tb = est.tracks
+    for k in range(50):
+        out = est.update(ROBOT.home, [b, a] if k % 2 == 0 else [a, b], lambda i: JU)
+        assert len(out) == 2 and all(x is y for x, y in zip(est.tracks, [tb, ta] if k % 2 == 0 else [ta, tb]))
+    assert ta.est is tb.est
+
+
 def test_joint_torque_measurement_recovers_sim_forces():
     sc = load_scene(str(SCENES / "band_push.yaml"))
     # the ideal torque sensor (no bias, noise or lag): the NNLS split itself is tested here
