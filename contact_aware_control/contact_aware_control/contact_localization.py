@@ -43,13 +43,16 @@ and the normal force f_i).
 4. **Bias.** ``b`` is the mean of the first ``tare_states`` torques (the robot at rest, nothing
    within reach: a tare as on the robot), then tracked while no candidate exists (the arm in
    free space) by a first-order filter of time constant ``bias_time_constant``.
-5. **The name of a finger's band contact** (``merge_rigid_links``). A band contact that stays on
-   a finger after step 3 is published on the link of ``band_contact_links`` it moves rigidly
-   with (``_rigid_band_links``: the same parent joint, the hand), at the finger's point, with
-   its force. The point and the force are what the torques tell; the name only sets the
-   controller's bound (f_max, not ``restricted_link_force``), and from torques it is a guess:
-   the planner keeps the fingers off the bands, so the hand is the likelier. With it, a finger
-   that really presses a band is bounded at f_max like the hand, not at the restricted 2 N.
+5. **The name of a finger's band contact** (``merge_rigid_links``, off by default). With it, a
+   band contact that stays on a finger after step 3 is published on the link of
+   ``band_contact_links`` it moves rigidly with (``_rigid_band_links``: the same parent joint,
+   the hand), at the finger's point, with its force. The point and the force are what the
+   torques tell; the name only sets the controller's bound (f_max, not
+   ``restricted_link_force``), and from torques it is a guess (the planner keeps the fingers off
+   the bands, so the hand is the likelier). It is off because, in the torque-sensing trials,
+   the finger's 2 N bound was what stopped the arm where the localiser had spread a real force
+   over the wrong links: without it such runs went on and broke f_max (README, "Torque-only
+   sensing").
 
 What this does not do: a contact on a surface the scene does not model (an unexpected object)
 has no candidate; its torque is left in the residual (``residual_norm``) and mis-assigned to
@@ -136,7 +139,7 @@ class ContactLocalizer:
     def __init__(self, robot: RobotConfig, scene: SceneConfig, model: RobotModel | None = None, *,
                  candidate_distance=0.04, refresh_states=10, force_threshold=1.0, detection_torque=0.5,
                  regularization=1e-3, tare_states=300, bias_time_constant=5.0, period=1e-3,
-                 cone_angle=0.5, prune_torque=0.5, merge_rigid_links=True):
+                 cone_angle=0.5, prune_torque=0.5, merge_rigid_links=False):
         self.robot, self.scene = robot, scene
         self.model = model or RobotModel(robot)
         self.surface = RobotSurface(robot, self.model)

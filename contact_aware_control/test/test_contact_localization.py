@@ -149,7 +149,7 @@ def test_a_finger_band_contact_is_reported_on_the_hand_it_moves_rigidly_with():
         assert found[0].link == ("panda_hand" if merge else "panda_leftfinger"), found
         assert np.linalg.norm(found[0].position - pts[1]) < 1e-9
     loc, pts = _two_candidate_localizer(["panda_link4", "panda_leftfinger"], ["band_high", "cabinet/bay_floor"],
-                                        [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], q)
+                                        [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], q, merge_rigid_links=True)
     found = loc.update(q, _torque(loc, q, "panda_leftfinger", pts[1], [0.0, 0.0, 1.0], 4.0))
     assert [c.link for c in found] == ["panda_leftfinger"], found
 

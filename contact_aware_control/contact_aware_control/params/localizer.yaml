@@ -58,8 +58,8 @@ contact_localizer:
       gt_eq<>: [0.0]
   merge_rigid_links:
     type: bool
-    default_value: true
-    description: "a band contact on a link outside the robot's band_contact_links that moves rigidly with one inside it (a finger, behind joint 7 with the hand) is published on that link (the hand), at the same point: the torques cannot tell them apart, and the planner keeps the fingers off the bands; false: on the finger, bounded at the controller's restricted_link_force"
+    default_value: false
+    description: "true: a band contact on a link outside the robot's band_contact_links that moves rigidly with one inside it (a finger, behind joint 7 with the hand) is published on that link (the hand), at the same point, so the controller bounds it at f_max, not at restricted_link_force (README: more runs reach the goal, and fewer are safe); false: on the finger"
     read_only: true
   cone_angle:
     type: double
