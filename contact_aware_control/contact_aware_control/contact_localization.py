@@ -65,7 +65,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 from scipy.linalg.lapack import dposv
 from scipy.optimize import nnls
 
@@ -181,7 +180,7 @@ class ContactLocalizer:
         it (the same parent joint in the robot description: the fingers, with link 7 and the
         hand behind joint 7) -> the nearest of those (its frame's origin nearest in the joint's
         frame: the hand)."""
-        frames = [f for f in self.model.model.frames if f.type == pin.FrameType.BODY]
+        frames = [f for f in self.model.model.frames if f.name in self.model.body_frames]
         out = {}
         for f in frames:
             if f.name in self.band_links:

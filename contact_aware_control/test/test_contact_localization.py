@@ -125,7 +125,7 @@ def test_a_hand_contact_on_a_band_is_not_split_onto_a_finger_the_torques_cannot_
     found = {}
     for prune in (0.5, 0.0):
         loc, pts = _two_candidate_localizer(["panda_hand", "panda_leftfinger"], ["band_low", "band_low"],
-                                            [n, n], q, prune_torque=prune, merge_rigid_links=False)
+                                            [n, n], q, prune_torque=prune)
         tau = _torque(loc, q, "panda_hand", pts[0], n, 8.0) + 0.05 * np.sin(np.arange(7))  # 8 N, sensor noise
         found[prune] = {c.link: c.force for c in loc.update(q, tau)}
     assert "panda_leftfinger" not in found[0.5], found
