@@ -73,9 +73,12 @@ from contact_aware_common.config import RobotConfig, SceneConfig
 from contact_aware_common.robot_model import RobotModel
 from contact_aware_common.robot_surface import RobotSurface
 
+from .contact_particle_filter import ContactParticleFilter
+
 
 UNDECIDED = -1  # a band the robot is through, whose side the torques have not told yet
 SUPPORT_TOLERANCE = 1e-9  # N: a column whose force would come out below this is not missing
+SUPPORTS_KEPT = 4096  # warm starts remembered (problems: the full set, the pruned ones, the filter's sets)
 WARM_STEPS = 6  # Cholesky solves of the warm-started active set before scipy's NNLS takes over
 
 
@@ -86,6 +89,7 @@ class Candidate:
     local: np.ndarray    # point in the link's frame
     normal: np.ndarray   # unit, world: the direction of the force on the robot
     side: int = 0        # band candidates: the band model's side (ABOVE or BELOW)
+    slot: int = 0        # which of the (link, object)'s ``candidate_points`` points: 0 the nearest
     directions: np.ndarray | None = None  # the cone around the normal (``_cone``), set at refresh
 
 
@@ -105,8 +109,8 @@ class _Stacked:
     bounds: np.ndarray
     objects: list
     unlikely: list
-    candidate_keys: list  # (link, object, side) of each candidate: the same across refreshes
-    column_keys: list     # (link, object, side, direction) of each column
+    candidate_keys: list  # (link, object, side, slot) of each candidate: the same across refreshes
+    column_keys: list     # (link, object, side, slot, direction) of each column
 
 
 @dataclass
@@ -138,11 +142,15 @@ class ContactLocalizer:
     def __init__(self, robot: RobotConfig, scene: SceneConfig, model: RobotModel | None = None, *,
                  candidate_distance=0.04, refresh_states=10, force_threshold=1.0, detection_torque=0.5,
                  regularization=1e-3, tare_states=300, bias_time_constant=5.0, period=1e-3,
-                 cone_angle=0.5, prune_torque=0.5, merge_rigid_links=False):
+                 cone_angle=0.5, prune_torque=0.5, merge_rigid_links=False, particle_filter=None,
+                 candidate_points=1):
         self.robot, self.scene = robot, scene
         self.model = model or RobotModel(robot)
         self.surface = RobotSurface(robot, self.model)
         self.candidate_distance = float(candidate_distance)
+        self.candidate_points = int(candidate_points)
+        if self.candidate_points < 1:
+            raise ValueError(f"candidate_points must be >= 1, got {candidate_points}")
         self.refresh_states = int(refresh_states)
         self.force_threshold = float(force_threshold)
         self.detection_torque = float(detection_torque)
@@ -154,6 +162,8 @@ class ContactLocalizer:
         self.prune_torque = float(prune_torque)
         self.band_links = set(robot.band_contact_links)
         self.reported_link = self._rigid_band_links() if merge_rigid_links else {}
+        # step 3 by a particle filter (a dict of ContactParticleFilter's options), or None: pruning
+        self.filter = None if particle_filter is None else ContactParticleFilter(**dict(particle_filter))
         self.tare_states = int(tare_states)
         self.bias_gain = min(1.0, float(period) / float(bias_time_constant))
         T = scene.cabinet_transform(with_error=False)  # the nominal cabinet: the real pose is unknown
@@ -214,10 +224,25 @@ class ContactLocalizer:
                 continue
             for li in np.unique(L[near]):
                 on = near[L[near] == li]
-                k = on[np.argmin(sd[on])]
                 link = S.link_names[li]
-                out.append(Candidate(link, name, S.to_local(link, P[k]), R @ n_box[k]))
+                for j, k in enumerate(self._spread(P, on, sd[on])):
+                    out.append(Candidate(link, name, S.to_local(link, P[k]), R @ n_box[k], slot=j))
         return out
+
+    def _spread(self, P, on, dist) -> list[int]:
+        """Up to ``candidate_points`` of the surface points ``on`` (indices into P): the nearest
+        to the object (smallest ``dist``), then each next the farthest from those taken (farthest
+        point sampling), so that the points cover the part of the link the object may touch."""
+        take = [int(on[np.argmin(dist)])]
+        if self.candidate_points > 1 and on.size > 1:
+            gap = np.linalg.norm(P[on] - P[take[0]], axis=1)
+            while len(take) < min(self.candidate_points, on.size):
+                i = int(np.argmax(gap))
+                if gap[i] <= 0.0:
+                    break
+                take.append(int(on[i]))
+                gap = np.minimum(gap, np.linalg.norm(P[on] - P[on[i]], axis=1))
+        return take
 
     def _band_candidates(self, P, S: RobotSurface) -> list[Candidate]:
         out = []
@@ -281,10 +306,10 @@ class ContactLocalizer:
         out = []
         for li in np.unique(L[dmin < self.candidate_distance]):
             on = np.nonzero((L == li) & (dmin < self.candidate_distance))[0]
-            p = X[on[np.argmin(dmin[on])]]
-            n = nv[np.argmin(np.linalg.norm(V - p, axis=1))]
             link = S.link_names[li]
-            out.append(Candidate(link, name, S.to_local(link, p), n.copy()))
+            for j, k in enumerate(self._spread(X, on, dmin[on])):
+                n = nv[np.argmin(np.linalg.norm(V - X[k], axis=1))]
+                out.append(Candidate(link, name, S.to_local(link, X[k]), n.copy(), slot=j))
         return out
 
     def candidates_at(self, q, surface: RobotSurface | None = None) -> list[Candidate]:
@@ -328,7 +353,11 @@ class ContactLocalizer:
             return []
         S = self._stacked(cands)
         P, A = self._columns(S)                                               # m x 3, n x (5 m)
-        f = self._prune(A, r, self._nnls(A, r, S.column_keys), S)
+        if self.filter is not None:
+            f = self.filter.step(A, r, S.candidate_keys, S.bounds, S.objects, S.unlikely,
+                                 lambda cols, name: self._nnls(A[:, cols], r, [S.column_keys[j] for j in cols], name))
+        else:
+            f = self._prune(A, r, self._nnls(A, r, S.column_keys), S)
         self.residual_norm = float(np.linalg.norm(A @ f - r))
         F = np.add.reduceat(f[:, None] * S.directions, S.bounds[:-1], axis=0)  # the resultant on each link
         norms = np.linalg.norm(F, axis=1)
@@ -344,7 +373,7 @@ class ContactLocalizer:
         if self._stack is None or self._stack.candidates is not cands:
             links = list(dict.fromkeys(c.link for c in cands))
             sizes = [len(c.directions) for c in cands]
-            keys = [(c.link, c.object, c.side) for c in cands]
+            keys = [(c.link, c.object, c.side, c.slot) for c in cands]
             self._stack = _Stacked(
                 cands, links, [self.model.frame_id(l) for l in links],
                 np.array([links.index(c.link) for c in cands]), np.array([c.local for c in cands], float),
@@ -387,6 +416,8 @@ class ContactLocalizer:
             m = A.shape[1]
             f = nnls(np.vstack([A, np.sqrt(self.rho) * np.eye(m)]), np.concatenate([r, np.zeros(m)]))[0]
         if keys is not None:
+            if len(self._support) > SUPPORTS_KEPT:  # the particle filter's sets come and go
+                self._support.clear()
             self._support[problem] = frozenset(k for k, x in zip(keys, f.tolist()) if x > 0)
         return f
 

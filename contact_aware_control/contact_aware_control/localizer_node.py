@@ -127,7 +127,9 @@ class LocalizerNode(Node):
                 force_threshold=v.force_threshold, detection_torque=v.detection_torque,
                 regularization=v.regularization, cone_angle=v.cone_angle, prune_torque=v.prune_torque,
                 merge_rigid_links=v.merge_rigid_links, tare_states=v.tare_states,
-                bias_time_constant=v.bias_time_constant)
+                bias_time_constant=v.bias_time_constant, candidate_points=v.candidate_points,
+                particle_filter=dict(particles=v.filter_particles, filter_states=v.filter_states)
+                if v.particle_filter else None)
         except ValueError as e:
             raise ConfigError(str(e)) from None
         self.torque_timeout = float(v.torque_timeout)
@@ -142,7 +144,8 @@ class LocalizerNode(Node):
         self._link = None
         if v.refresh_states == 0:
             self._link = CandidateLink(self.core, v.robot, v.scene, dict(
-                candidate_distance=v.candidate_distance, cone_angle=v.cone_angle))
+                candidate_distance=v.candidate_distance, cone_angle=v.cone_angle,
+                candidate_points=v.candidate_points))
         self.pub = self.create_publisher(ContactArray, ri.CONTACTS_MEASURED, ri.STATE_PUB_QOS)
         self.create_subscription(JointState, ri.EXTERNAL_TORQUES, self._on_tau, ri.STATE_SUB_QOS)
         self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS)

@@ -61,6 +61,32 @@ contact_localizer:
     default_value: false
     description: "true: a band contact on a link outside the robot's band_contact_links that moves rigidly with one inside it (a finger, behind joint 7 with the hand) is published on that link (the hand), at the same point, so the controller bounds it at f_max, not at restricted_link_force (README: more runs reach the goal, and fewer are safe); false: on the finger"
     read_only: true
+  particle_filter:
+    type: bool
+    default_value: false
+    description: "true: which candidates touch is chosen by a contact particle filter over contact sets (the fewest contacts that explain the torques, tracked over states: contact_particle_filter), instead of NNLS over all candidates and the pruning of prune_torque"
+    read_only: true
+  filter_particles:
+    type: int
+    default_value: 16
+    description: "particles (contact sets) of the particle filter"
+    read_only: true
+    validation:
+      bounds<>: [1, 1000]
+  filter_states:
+    type: int
+    default_value: 5
+    description: "joint states between two steps of the particle filter; in between only the published set's forces are solved"
+    read_only: true
+    validation:
+      bounds<>: [1, 1000]
+  candidate_points:
+    type: int
+    default_value: 1
+    description: "surface points per link and object offered as candidates: the nearest, then spread over the part of the link near the object (the particle filter moves over them; NNLS spreads a force over them)"
+    read_only: true
+    validation:
+      bounds<>: [1, 20]
   cone_angle:
     type: double
     default_value: 0.5
