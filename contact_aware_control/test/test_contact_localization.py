@@ -204,3 +204,92 @@ def test_the_warm_started_active_set_gives_scipys_nnls_solution():
         assert f is None or np.allclose(f, scipy_nnls(A, r), atol=1e-9)
     with pytest.raises(ValueError):
         ContactLocalizer(sim.robot, sim.scene, regularization=0.0)
+
+
+def _localizer_near(specs, q, near, **options):
+    """A localiser of the stowing scene, tared with zero bias, whose candidates are ``specs``
+    (link, object, normal): each the surface point of its link nearest to the world point
+    ``near``; not refreshed (``refresh_states`` 0)."""
+    from contact_aware_common.config import load_scene
+    from contact_aware_control.contact_localization import Candidate, _cone
+
+    loc = ContactLocalizer(load_robot("panda"), load_scene("stowing"), refresh_states=0, tare_states=1, **options)
+    loc.update(q, np.zeros(7))
+    S = loc.surface
+    P = S.points(q)
+    cands, pts = [], []
+    for slot_of, (link, obj, n) in enumerate(specs):
+        on = P[S.point_link == S.link_names.index(link)]
+        p = on[np.argmin(np.linalg.norm(on - near, axis=1))]
+        slot = sum(1 for l, o, _ in specs[:slot_of] if (l, o) == (link, obj))
+        c = Candidate(link, obj, S.to_local(link, p), np.asarray(n, float) / np.linalg.norm(n), slot=slot)
+        c.directions = _cone(c.normal, loc.cone_angle)
+        cands.append(c)
+        pts.append(p)
+    loc.use_candidates(cands)
+    return loc, pts
+
+
+BAND_NEAR_THE_HAND = [("panda_link5", "band_low", [0.0, -1.0, 0.3]), ("panda_link6", "band_low", [0.0, -1.0, 0.3]),
+                      ("panda_link7", "band_low", [0.0, -1.0, 0.3]), ("panda_hand", "band_low", [0.0, -1.0, 0.3]),
+                      ("panda_leftfinger", "band_low", [0.0, -1.0, 0.3]), ("panda_link4", "band_high", [1.0, 0.0, 0.0])]
+
+
+def _hand_point(q):
+    m = load_robot("panda")
+    from contact_aware_common.robot_model import RobotModel
+    rm = RobotModel(m)
+    rm.update(q)
+    return rm.frame_pose(rm.frame_id("panda_hand")).translation
+
+
+def test_the_particle_filter_finds_the_one_contact_that_nnls_spreads_over_its_neighbours():
+    """A band pushes the hand (6 N): with candidates on links 5, 6, 7, the hand and a finger
+    near it, NNLS over all of them spreads the torque over several links (the controller would
+    bound links that touch nothing and see less force on the hand). The particle filter's
+    contact sets settle on the hand alone within 200 states: no other link above 1 N, the
+    hand's force within 10 %."""
+    q = load_robot("panda").home.copy()
+    near = _hand_point(q) + np.array([0.0, 0.0, -0.03])
+    n = np.array([0.0, -1.0, 0.3])
+    spread, _ = _localizer_near(BAND_NEAR_THE_HAND, q, near, prune_torque=0.0)
+    loc, pts = _localizer_near(BAND_NEAR_THE_HAND, q, near, particle_filter={})
+    tau = _torque(loc, q, "panda_hand", pts[3], n, 6.0)
+    noise = np.random.default_rng(3)
+    assert len([c for c in spread.update(q, tau) if c.force >= 1.0]) >= 2  # what the filter removes
+    for k in range(200):
+        found = loc.update(q, tau + 0.02 * noise.standard_normal(7))
+    assert [c.link for c in found] == ["panda_hand"], found
+    assert abs(found[0].force - 6.0) < 0.6, found
+
+
+def test_the_particle_filter_keeps_two_contacts_and_follows_a_contact_that_moves():
+    """Two contacts the torques tell apart (link 4 on one band, the hand on the other) are both
+    found, each within 15 %; when the hand's contact moves to link 6, the filter's set follows
+    within 200 states."""
+    q = load_robot("panda").home.copy()
+    near = _hand_point(q) + np.array([0.0, 0.0, -0.03])
+    loc, pts = _localizer_near(BAND_NEAR_THE_HAND, q, near, particle_filter={})
+    n4, nb = [1.0, 0.0, 0.0], [0.0, -1.0, 0.3]
+    tau = _torque(loc, q, "panda_link4", pts[5], n4, 6.0) + _torque(loc, q, "panda_hand", pts[3], nb, 5.0)
+    for _ in range(200):
+        found = {c.link: c.force for c in loc.update(q, tau)}
+    assert set(found) == {"panda_link4", "panda_hand"}, found
+    assert abs(found["panda_link4"] - 6.0) < 0.9 and abs(found["panda_hand"] - 5.0) < 0.75, found
+    tau = _torque(loc, q, "panda_link4", pts[5], n4, 6.0) + _torque(loc, q, "panda_link6", pts[1], nb, 5.0)
+    for _ in range(200):
+        found = {c.link: c.force for c in loc.update(q, tau)}
+    assert set(found) == {"panda_link4", "panda_link6"}, found
+    assert abs(found["panda_link6"] - 5.0) < 0.75, found
+
+
+def test_the_particle_filter_refuses_bad_options():
+    from contact_aware_control.contact_particle_filter import ContactParticleFilter
+
+    for bad in ({"particles": 0}, {"sigma": 0.0}, {"move_probability": 1.5}, {"filter_states": 0},
+                {"contact_torque": -1.0}):
+        with pytest.raises(ValueError):
+            ContactParticleFilter(**bad)
+    with pytest.raises(ValueError):
+        ContactLocalizer(load_robot("panda"), __import__("contact_aware_common.config", fromlist=["x"]).load_scene("stowing"),
+                         candidate_points=0)
