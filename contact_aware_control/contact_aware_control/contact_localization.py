@@ -40,6 +40,13 @@ and the normal force f_i).
    below ``prune_torque``. The planner keeps those links off the bands, so where the torques
    cannot tell, the hand is the likelier. A finger contact that only a finger explains stays.
    The candidates with a force above ``force_threshold`` are the localised contacts.
+   **Or a contact particle filter** (``particle_filter``, off by default:
+   ``contact_particle_filter``): the filter's particles are contact sets of at most a few
+   candidates, weighted over successive states by how well their NNLS explains the torque with
+   a cost per contact (higher for such a finger); the most likely set's forces are published.
+   With ``candidate_points`` > 1 each (link, object) offers that many surface points (the
+   nearest, then spread over the part of the link near the object), over which the particles
+   move. It replaces step 2's full NNLS and step 3.
 4. **Bias.** ``b`` is the mean of the first ``tare_states`` torques (the robot at rest, nothing
    within reach: a tare as on the robot), then tracked while no candidate exists (the arm in
    free space) by a first-order filter of time constant ``bias_time_constant``.
@@ -58,7 +65,9 @@ What this does not do: a contact on a surface the scene does not model (an unexp
 has no candidate; its torque is left in the residual (``residual_norm``) and mis-assigned to
 candidates that can explain part of it. A cabinet off by more than ``candidate_distance`` is not
 found. Where geometry alone is ambiguous (two candidates with near-parallel ``Ju`` rows), NNLS
-picks one; a contact particle filter (Manuelli and Tedrake, 2016) would track both hypotheses.
+spreads the force over both; the particle filter keeps both hypotheses and picks the likelier
+over time, but where the torques of the hypotheses agree within the model's error, it too picks
+wrong (README, "Torque-only sensing").
 """
 from __future__ import annotations
 

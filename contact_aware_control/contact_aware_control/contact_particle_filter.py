@@ -49,7 +49,7 @@ import numpy as np
 
 
 class ContactParticleFilter:
-    def __init__(self, particles=16, max_contacts=3, sigma=0.3, contact_torque=0.3, unlikely_torque=0.8,
+    def __init__(self, particles=16, max_contacts=3, sigma=0.3, contact_torque=0.3, unlikely_torque=0.5,
                  move_probability=0.25, filter_states=5, seed=0):
         if int(particles) < 1 or int(max_contacts) < 1:
             raise ValueError("particles and max_contacts must be >= 1")
