@@ -1,6 +1,7 @@
 """Benchmark of the contact localiser (ROS-free): compute per state and accuracy.
 
     python -m contact_aware_bringup.bench_localizer [--states 4000] [--refresh 10]
+        [--particle-filter] [--candidate-points 3]
 
 The simulator (stowing scene, with its cabinet pose error and the robot file's torque sensor
 model: bias, noise, filter lag) pushes the arm with a plain joint impedance ramp (shoulder and
@@ -29,9 +30,13 @@ def main(argv=None) -> int:
     ap.add_argument("--refresh", type=int, default=10, help="states between candidate refreshes")
     ap.add_argument("--prune-torque", type=float, default=None,
                     help="the localiser's prune_torque (N m; default: the localiser's; 0: no finger pruning)")
+    ap.add_argument("--particle-filter", action="store_true",
+                    help="the contact particle filter instead of NNLS over all candidates and the pruning")
+    ap.add_argument("--candidate-points", type=int, default=1, help="surface points per link and object")
     a = ap.parse_args(argv)
     sim = make_sim("panda", "stowing")
     opts = {} if a.prune_torque is None else {"prune_torque": a.prune_torque}
+    opts.update(candidate_points=a.candidate_points, particle_filter={} if a.particle_filter else None)
     loc = ContactLocalizer(sim.robot, sim.scene, refresh_states=0, **opts)
     q0 = sim.robot.home.copy()
     q1 = q0.copy()
