@@ -9,13 +9,14 @@ state, and its *force error* is |localised force on the link - true force on the
 contact is *spurious*.
 
     python -m contact_aware_bringup.localization <bag> [<bag> ...]
-    python -m contact_aware_bringup.localization --replay <bag> [<bag> ...]
+    python -m contact_aware_bringup.localization --replay [--options JSON] <bag> [<bag> ...]
 
 ``--replay`` runs the localiser of this checkout (``ContactLocalizer``, the node's defaults,
 candidates refreshed every ``REPLAY_REFRESH`` states) again on the bag's joint states and
 external torques, open loop, and judges its contacts against the same ground truth: a change of
 the localiser is measured on the data of a recorded run (the arm moved as the recorded localiser
-let it). It also prints where the spurious contacts are (link/object, share, median force).
+let it); ``--options`` passes ``ContactLocalizer`` options to it, e.g. ``'{"particle_filter": {},
+"candidate_points": 3}'``. It also prints where the spurious contacts are (link/object, share, median force).
 """
 from __future__ import annotations
 
@@ -152,12 +153,33 @@ def main(argv=None) -> int:
     paths = sys.argv[1:] if argv is None else list(argv)
     replay = "--replay" in paths
     paths = [p for p in paths if p != "--replay"]
+    options = {}
+    if "--options" in paths:
+        import json
+
+        i = paths.index("--options")
+        if i + 1 >= len(paths):
+            print("--options needs a JSON object")
+            return 2
+        try:
+            options = json.loads(paths[i + 1])
+        except json.JSONDecodeError as e:
+            print(f"--options: not JSON ({e})")
+            return 2
+        if not isinstance(options, dict):
+            print("--options: a JSON object, e.g. '{\"particle_filter\": {}}'")
+            return 2
+        del paths[i:i + 2]
     if not paths:
         print(__doc__)
         return 2
     figs = []
     for p in paths:
-        f = replay_figures(p) if replay else localization_figures(p)
+        try:
+            f = replay_figures(p, **options) if replay else localization_figures(p)
+        except (TypeError, ValueError) as e:  # a bad option of the localiser
+            print(f"{p}: {e}")
+            return 2
         figs.append(f)
         if not f:
             print(f"{p}: no contacts from the localiser")
