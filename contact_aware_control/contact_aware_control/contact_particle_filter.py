@@ -19,7 +19,7 @@ torques of successive states choose among them.
   directions): ``f_S = argmin_{f >= 0} ||A_S f - r||^2 + rho ||f||^2``. The forces are not
   sampled: given S they are a convex problem (as in the contact particle filter, where each
   particle's force is the QP's).
-* **Its weight** is multiplied at every state by the penalised likelihood
+* **Its weight** is multiplied at every filter step by the penalised likelihood
 
       w_S <- w_S exp(-(||A_S f_S - r||^2 + sum_{c in S} tau_c^2) / (2 sigma^2)),
 
@@ -27,7 +27,7 @@ torques of successive states choose among them.
   torque a contact must explain to be worth adding (``contact_torque``; ``unlikely_torque`` for a
   link outside ``band_contact_links`` on a band, which the planner keeps off the bands). The
   penalty is the prior over contact sets: the fewest contacts that explain the torque.
-* **The motion model** (each state, before the weights) moves a particle with probability
+* **The motion model** (each filter step, before the weights) moves a particle with probability
   ``move_probability``: it drops one of its contacts, adds a candidate, or swaps one for another
   candidate: another point of the same link on the same object (a step over the surface) or a
   point of another link on that object. An added candidate is drawn where the published set's
@@ -67,11 +67,6 @@ class ContactParticleFilter:
         self.sets: list[frozenset] = [frozenset()] * self.n
         self.log_w = np.zeros(self.n)
         self.best: frozenset = frozenset()
-
-    def reset(self):
-        self.sets = [frozenset()] * self.n
-        self.log_w[:] = 0.0
-        self.best = frozenset()
 
     def step(self, A, r, keys, bounds, objects, unlikely, solve) -> np.ndarray:
         """One state: the columns' forces of the most likely contact set (0 outside it).
