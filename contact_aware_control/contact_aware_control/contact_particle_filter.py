@@ -116,10 +116,11 @@ class ContactParticleFilter:
         if self.rng.random() >= self.move_probability or not keys:
             return s
         u = self.rng.random()
+        members = sorted(s)  # not the set's order, which follows the strings' hashes: reproducible
         if s and (u < 1 / 3 or len(s) >= self.max_contacts and u < 2 / 3):
-            return s - {list(s)[self.rng.integers(len(s))]}             # drop one
+            return s - {members[self.rng.integers(len(s))]}             # drop one
         if s and u < 2 / 3:          # swap one: another point of its link, or a link on its object
-            k = list(s)[self.rng.integers(len(s))]
+            k = members[self.rng.integers(len(s))]
             near = self.rng.random() < 0.5
             mates = [j for j, o in enumerate(objects) if o == objects[index[k]] and keys[j] not in s
                      and (not near or keys[j][:3] == k[:3])]
