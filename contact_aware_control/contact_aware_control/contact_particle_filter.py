@@ -132,12 +132,13 @@ class ContactParticleFilter:
     def _solve(self, A, r, s, index, bounds, unlikely, solve) -> tuple[np.ndarray, float]:
         """The set's column forces and its log-likelihood increment."""
         f = np.zeros(A.shape[1])
-        penalty = 0.0
-        if s:
-            cols = np.concatenate([np.arange(bounds[index[k]], bounds[index[k] + 1]) for k in sorted(s)])
-            f[cols] = solve(cols, s)
-            penalty = sum(self.cost[bool(unlikely[index[k]])] for k in s)
-        res = float(np.sum((A @ f - r) ** 2))
+        if not s:
+            return f, -float(r @ r) / self.two_sigma2
+        cols = np.concatenate([np.arange(bounds[index[k]], bounds[index[k] + 1]) for k in sorted(s)])
+        x = solve(cols, s)
+        f[cols] = x
+        penalty = sum(self.cost[bool(unlikely[index[k]])] for k in s)
+        res = float(np.sum((A[:, cols] @ x - r) ** 2))  # the set's columns only: the rest are zero
         return f, -(res + penalty) / self.two_sigma2
 
     def _resample(self, w):
