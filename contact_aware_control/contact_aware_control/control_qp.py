@@ -69,6 +69,8 @@ import proxsuite
 
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 _INFEASIBLE = proxsuite.proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE
+_WARM = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+_COLD = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
 NO_ROW = 1e20  # the bound of an unused impact-bound row
 RELAXED_FORCE = 1e-6  # N: a soft row's violation above this marks the tick relaxed
 
@@ -154,6 +156,9 @@ class _Problem:
         self.impact_slack_rows = slice(n + 5 * m + self.ng + self.nr, rows)
         # flat index of A's compliance entries (row n + i, column 2 n + i)
         self.compliance_at = (n + np.arange(m)) * self.nx + 2 * n + np.arange(m)
+        # the terms of the impedance balance's right-hand side, Kq (q - q_cmd) and -Ju_i f_i
+        self.balance_terms = np.zeros((m + 1, n))
+        self.load_groups_written = None  # the groups whose load-bound rows C holds
         self.Hflat = self.H.reshape(-1)  # a view: writes go into H
         self.Aflat = self.A.reshape(-1)
 
@@ -194,10 +199,12 @@ def add_contact_dynamics(P: _Problem, Kq, q, q_cmd, Ju, f, compliance):
     P.A[:n, P.id] = -Ju.T
     P.A[n:, P.ia] = Ju
     P.Aflat[P.compliance_at] = compliance
-    r0 = Kq * (q - q_cmd)
-    for Ju_i, f_i in zip(Ju, f.tolist()):  # in the contacts' order (the same sums every tick)
-        r0 = r0 - Ju_i * f_i
-    P.b[:n] = -r0
+    # r0 = Kq (q - q_cmd) - sum_i Ju_i f_i, one reduction over the rows of the terms (summed
+    # row after row, in the contacts' order: the same sums every tick)
+    T = P.balance_terms
+    np.multiply(Kq, q - q_cmd, out=T[0])
+    np.multiply(Ju, -f[:, None], out=T[1:])
+    np.negative(np.add.reduce(T, axis=0), out=P.b[:n])
 
 
 def force_bound_structure(P: _Problem, w_slack, w_slack_linear, w_violation):
@@ -236,9 +243,10 @@ def add_force_bound(P: _Problem, f, bound, f_release):
     negative share would let the others exceed the limit). It is left out for contacts already
     below ``f_release``, so that the arm can always leave a contact. A predicted pull needs
     ``t``, priced w_v."""
-    P.u[P.force_rows] = bound - f
-    P.u[P.slack_rows] = np.maximum(0.0, f - bound)
-    P.l[P.pull_rows] = np.where(f >= f_release, -f, -1e20)
+    room = np.subtract(bound, f, out=P.u[P.force_rows])
+    np.maximum(0.0, -room, out=P.u[P.slack_rows])
+    pull = np.negative(f, out=P.l[P.pull_rows])
+    pull[f < f_release] = -1e20
 
 
 def load_groups(contacts) -> list[list[int]]:
@@ -259,15 +267,20 @@ def add_load_bound(P: _Problem, groups, f, bound):
     per-contact bound f'_i <= f_max holds whatever the band does only if the band's whole load
     does, because all of it can end up on one link. A band already above it may keep its load
     but not add to it (as the per-contact cap ``f' <= f``); the contacts' slacks (s capped, e
-    priced w_v) are the rows' slack too."""
+    priced w_v) are the rows' slack too. The rows' entries are written when the groups change
+    (they seldom do from one tick to the next), their bounds every tick."""
     n, m = P.n, P.m
+    if groups != P.load_groups_written:
+        for k, ix in enumerate(groups):
+            row = P.load_rows.start + k
+            P.C[row, :] = 0.0
+            P.C[row, [2 * n + i for i in ix]] = 1.0
+            P.C[row, [2 * n + m + i for i in ix]] = -1.0
+            P.C[row, [2 * n + 2 * m + i for i in ix]] = -1.0
+        P.load_groups_written = groups
     forces, bounds = f.tolist(), bound.tolist()
     for k, ix in enumerate(groups):
         row = P.load_rows.start + k
-        P.C[row, :] = 0.0
-        P.C[row, [2 * n + i for i in ix]] = 1.0
-        P.C[row, [2 * n + m + i for i in ix]] = -1.0
-        P.C[row, [2 * n + 2 * m + i for i in ix]] = -1.0
         total = 0.0
         for i in ix:
             total += forces[i]
@@ -387,7 +400,7 @@ class ContactAwareQP:
     def _set_guess(self, shape, qp, guess):
         """proxsuite's initial guess, written only when it changes (a setting's write costs
         microseconds through the binding)."""
-        if self._guess[shape] != guess:
+        if self._guess[shape] is not guess:  # the binding's enum values are single objects
             qp.settings.initial_guess = guess
             self._guess[shape] = guess
 
@@ -452,7 +465,7 @@ class ContactAwareQP:
         f, compliance = np.array(forces), np.array(compliances)
         bound = np.array([f_max if c.f_max is None else min(f_max, c.f_max) for c in contacts], float)
         lo, hi = command_box(q_cmd, self.dq_max_tick, self.q_min, self.q_max)
-        if (lo > hi + 1e-12).any():
+        if (lo - hi).max() > 1e-12:
             return self.hold(q_cmd, "command outside the joint limits", t0)
         groups = load_groups(contacts)
         if impact is not None:
@@ -473,11 +486,11 @@ class ContactAwareQP:
             self._set_budget(shape, qp, retry)
             self._assemble(P, q, q_cmd, q_ref, Ju, f, compliance, bound, groups, retry, lo, hi, impact)
             if self._warm[shape] and not retry:
-                self._set_guess(shape, qp, proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT)
+                self._set_guess(shape, qp, _WARM)
                 # the last solution as the start, the proximal parameters from their defaults
                 qp.update(P.H, P.g, P.A, P.b, P.C, P.l, P.u, mu_eq=self.mu_eq, mu_in=self.mu_in)
             else:
-                self._set_guess(shape, qp, proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS)
+                self._set_guess(shape, qp, _COLD)
                 qp.init(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
             qp.solve()
             results = qp.results
@@ -499,7 +512,8 @@ class ContactAwareQP:
         b = np.minimum(np.maximum(x[P.ib], lo), hi)  # remove solver-tolerance excursions
         q_next = q_cmd + b
         f_pred = f + x[P.id]
-        slack = float(np.max(x[P.is_] + x[P.ie])) if m else 0.0  # the force bound's, s + e
-        relaxed = bool(m) and float(np.max(x[P.ie.start:P.it.stop])) > RELAXED_FORCE
+        xs = x.tolist()  # the slacks' few entries in floats (numpy calls cost more)
+        slack = max(map(float.__add__, xs[P.is_], xs[P.ie])) if m else 0.0  # the force bound's, s + e
+        relaxed = bool(m) and max(xs[P.ie.start:P.it.stop]) > RELAXED_FORCE
         return QPResult(q_next, q + x[P.ia], f_pred, 0, "solved", time.perf_counter() - t0, slack, iters,
                         relaxed, retry, infeasible)

@@ -136,6 +136,7 @@ class ControllerCore:
         self.lag_time = self.impedance_lag if velocity_feedforward else None
         self.max_lag = float(self.impedance_lag.max())
         self._f_lp: dict[tuple[str, str], float] = {}   # a restricted contact's low-passed force
+        self._kinds: dict[tuple[str, str], tuple[bool, bool]] = {}  # (link, object) -> _kind
         self.model = model or RobotModel(robot)
         self.dq_max_tick = robot.dq_max * velocity_scale / rate
         if law not in LAWS:
@@ -184,9 +185,20 @@ class ControllerCore:
         """s, the tick time since :meth:`start` less the time held for the inputs, at the last tick."""
         return self._elapsed
 
+    def _kind(self, link: str, obj: str) -> tuple[bool, bool]:
+        """``(restricted, in_load)`` of a contact (``_restricted``, ``_in_load``), worked out
+        once per (link, object): they depend on the names and the constructor's options only,
+        and every tick asks them of every contact two or three times."""
+        key = (link, obj)
+        kind = self._kinds.get(key)
+        if kind is None:
+            restricted = link not in self.band_links and not obj.startswith(RIGID_OBJECT_PREFIX)
+            kind = self._kinds[key] = (restricted, self.band_load_bound and is_band(obj) and link in self.band_links)
+        return kind
+
     def _restricted(self, link: str, obj: str) -> bool:
         """A link outside band_contact_links on anything but a cabinet part (a finger on a band)."""
-        return link not in self.band_links and not obj.startswith(RIGID_OBJECT_PREFIX)
+        return self._kind(link, obj)[0]
 
     def _bound_of(self, link: str, obj: str, f_bound: float) -> float:
         """A contact's force bound: ``f_bound`` (under f_max), at most its cap (``_cap_of``)."""
@@ -195,14 +207,14 @@ class ControllerCore:
     def _cap_of(self, link: str, obj: str) -> float:
         """The force a contact must not pass: f_max, or ``restricted_link_force`` for a restricted
         link. A restricted contact's clock slows over RESTRICTED_SLOWDOWN times it."""
-        return min(self.f_max, self.restricted_link_force) if self._restricted(link, obj) else self.f_max
+        return min(self.f_max, self.restricted_link_force) if self._kind(link, obj)[0] else self.f_max
 
     def _in_load(self, link: str, obj: str) -> bool:
         """Whether a contact counts in its band's load bound: a band link on a band. A
         restricted link keeps its own small bound and stays out of it: a finger grazing the
         band at 2 N would otherwise cap the band's whole load at 2 N (a trial's goal, reached
         before, then ended STUCK at 1.9 N)."""
-        return self.band_load_bound and is_band(obj) and link in self.band_links
+        return self._kind(link, obj)[1]
 
     def _force_lead(self, c: ContactInput, t: float, lp: dict) -> float:
         """N, how far a rising contact force goes on while the arm catches up with its command:
@@ -230,9 +242,15 @@ class ControllerCore:
         # force_margin f_max; a restricted link: its own proportional rate
         margin = self.force_margin * self.f_max
         excess_of, rate, lp = [], 1.0, {}
+        bound_free = min(f_bound, self.f_max)  # _bound_of, inlined: of a link that may push
+        bound_restricted = min(bound_free, self.restricted_link_force)  # and of a restricted one
+        loads: dict[str, float] = {}
         for c in contacts:
-            excess = c.force - self._bound_of(c.link, c.object, f_bound)
-            if self._restricted(c.link, c.object):
+            restricted, in_load = self._kind(c.link, c.object)
+            excess = c.force - (bound_restricted if restricted else bound_free)
+            if in_load:
+                loads[c.object] = loads.get(c.object, 0.0) + c.force
+            if restricted:
                 # a restricted link's clock is proportional (RESTRICTED_SLOWDOWN): the stop-go
                 # rule of the others, with the wrist's 0.3 s lag behind the command, cycled a
                 # finger on a band between 1.5 and 3.4 N (its bound 2 N) until STUCK (trial 33).
@@ -243,12 +261,7 @@ class ControllerCore:
             else:
                 excess_of.append(excess)
         self._f_lp = lp  # contacts that ended are forgotten
-        if self.band_load_bound:
-            loads: dict[str, float] = {}
-            for c in contacts:
-                if self._in_load(c.link, c.object):
-                    loads[c.object] = loads.get(c.object, 0.0) + c.force
-            excess_of += [total - f_bound for total in loads.values()]
+        excess_of += [total - f_bound for total in loads.values()]  # none without band_load_bound
         if any(e > margin for e in excess_of):  # over f_max: the reference retreats
             return -1.0
         if any(e >= 0.0 or (self.clock_rate <= 0.0 and e > -margin) for e in excess_of):
