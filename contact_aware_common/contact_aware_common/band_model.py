@@ -222,13 +222,13 @@ def _polyline(path):
     """(length, unit normals) of a 3-D polyline given as tuples: the sum of its segments'
     lengths, and at each interior vertex the sum of the unit vectors to its two neighbours,
     normalised (the direction a string along it pulls the vertex)."""
-    seg = [tuple(b[k] - a[k] for k in range(3)) for a, b in zip(path, path[1:])]
+    seg = [(b[0] - a[0], b[1] - a[1], b[2] - a[2]) for a, b in zip(path, path[1:])]
     norms = [math.sqrt(x * x + y * y + z * z) for x, y, z in seg]
     normals = []
-    for (a, na), (b, nb) in zip(zip(seg, norms), zip(seg[1:], norms[1:])):
-        n = [b[k] / nb - a[k] / na for k in range(3)]
-        nn = max(math.sqrt(n[0] ** 2 + n[1] ** 2 + n[2] ** 2), 1e-12)
-        normals.append((n[0] / nn, n[1] / nn, n[2] / nn))
+    for (ax, ay, az), na, (bx, by, bz), nb in zip(seg, norms, seg[1:], norms[1:]):
+        nx, ny, nz = bx / nb - ax / na, by / nb - ay / na, bz / nb - az / na
+        nn = max(math.sqrt(nx ** 2 + ny ** 2 + nz ** 2), 1e-12)
+        normals.append((nx / nn, ny / nn, nz / nn))
     return float(sum(norms)), normals
 
 
