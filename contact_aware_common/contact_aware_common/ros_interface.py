@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
 JOINT_STATES = "/franka/joint_states"
@@ -44,6 +45,16 @@ FAULT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
                        history=HistoryPolicy.KEEP_LAST)
+
+# The 1 kHz nodes (simulator, estimator, controller, localiser) make their publishers and
+# subscriptions without rclpy's default QoS event handlers, which only log an incompatible QoS
+# or type: each handler is a waitable that rclpy's executor gathers, enters and adds to a new
+# wait set at every wake-up, whatever its entity's rate. Measured (one executor, a node with two
+# subscriptions and two publishers, `spin_once` with nothing to do): 131 us of CPU a wake-up with
+# the handlers, 93 us without. A QoS mismatch on these topics shows as no data instead of a
+# warning (README, "Architecture").
+NO_SUB_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
+NO_PUB_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 
 
 def ensure_local_discovery():

@@ -101,10 +101,14 @@ class ControllerNode(Node):
         # One single-threaded executor: a two-thread executor with separate callback groups for
         # the tick and the goals was tried and made the lockstep tick 2-3 times slower and
         # changed which contact message a state is paired with (README, "Known weaknesses").
-        self.pub_cmd = self.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
-        self.pub_status = self.create_publisher(ControllerStatus, ri.CONTROLLER_STATUS, ri.STATE_PUB_QOS)
-        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS)
-        sub = self.create_subscription(ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS)
+        self.pub_cmd = self.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS,
+                                             event_callbacks=ri.NO_PUB_EVENTS)
+        self.pub_status = self.create_publisher(ControllerStatus, ri.CONTROLLER_STATUS, ri.STATE_PUB_QOS,
+                                                event_callbacks=ri.NO_PUB_EVENTS)
+        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS,
+                                 event_callbacks=ri.NO_SUB_EVENTS)
+        sub = self.create_subscription(ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS,
+                                       event_callbacks=ri.NO_SUB_EVENTS)
         self.contacts_topic = sub.topic_name  # after remapping
         # the action server runs in a child process (goal_receiver): converting a large goal
         # message holds the GIL for seconds, which would stall the tick
