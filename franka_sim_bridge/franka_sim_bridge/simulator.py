@@ -38,6 +38,7 @@ from contact_aware_common.config import RobotConfig, SceneConfig
 from contact_aware_common.scene_builder import SceneModel, build_scene
 
 
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)  # the index of MuJoCo's bad-acceleration warning
 MAX_SPEED = 50.0  # rad/s or m/s on any dof: far beyond a Franka and a band; a blown-up simulation
 
 
@@ -103,6 +104,7 @@ class FrankaSim:
         self.torque_noise_std = np.broadcast_to(np.asarray(zeros if noise is None else noise, float), (self.n,)).copy()
         if np.any(self.torque_noise_std < 0):
             raise ValueError("torque_noise_std must be >= 0")
+        self._noisy = bool(np.any(self.torque_noise_std > 0))
         cutoff = robot.torque_filter_cutoff if torque_filter_cutoff is None else float(torque_filter_cutoff)
         if cutoff < 0:
             raise ValueError("torque_filter_cutoff must be >= 0")
@@ -248,21 +250,21 @@ class FrankaSim:
                 self._contacts = {key: [e[0] / k, e[1] / k, e[2] / k] for key, e in sums.items()}
                 self._tau_ext = tau / k
             x = self._tau_ext + (self.rng.normal(0.0, 1.0, self.n) * self.torque_noise_std
-                                 if np.any(self.torque_noise_std > 0) else 0.0)
+                                 if self._noisy else 0.0)
             self._tau_filtered += self._tau_alpha * (x - self._tau_filtered)
 
     def _instability(self) -> str:
         """'' or what went unstable in the last physics step (MuJoCo's bad-acceleration warning,
         or a dof faster than ``max_speed``)."""
-        m, d = self.model, self.data
-        w = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        d = self.data
+        w = d.warning[_BADQACC]
         if w.number:
             self.unstable_steps += w.number
             dof = int(w.lastinfo)
             w.number = 0
             return f"MuJoCo bad acceleration (Nan, Inf or huge) at dof {dof} of body {self._dof_body(dof)}"
         v = np.abs(d.qvel)
-        if not np.all(np.isfinite(v)) or v.max() > self.max_speed:
+        if not v.max() <= self.max_speed:  # above it, or a NaN or an infinity (one reduction)
             dof = int(np.argmax(np.where(np.isfinite(v), v, np.inf)))
             self.unstable_steps += 1
             return (f"speed {v[dof]:.3g} above {self.max_speed:g} at dof {dof} of body "
