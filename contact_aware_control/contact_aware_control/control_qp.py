@@ -319,7 +319,7 @@ def command_box(q_cmd, dq_max_tick, q_min, q_max):
     return lo, hi
 
 
-def _finite(x: np.ndarray) -> bool:
+def all_finite(x: np.ndarray) -> bool:
     """Every entry finite (one reduction: a NaN or an infinity makes the sum of squares
     non-finite; one that overflows, with entries above 1e150, counts as non-finite too, which
     only holds the arm)."""
@@ -445,8 +445,8 @@ class ContactAwareQP:
         (N), status 0 (solved) or 1 (held: the last command, with the reason in ``message``),
         and the wall time of assembly and solve (s). Any non-finite input holds."""
         t0 = time.perf_counter()
-        q, q_cmd, q_ref = (np.asarray(v, float) for v in (q, q_cmd, q_ref))
-        if not (_finite(q_cmd) and _finite(q) and _finite(q_ref)):
+        q, q_cmd, q_ref = np.asarray(q, float), np.asarray(q_cmd, float), np.asarray(q_ref, float)
+        if not all_finite(q_cmd) or not math.isfinite(np.vdot(q, q) + np.vdot(q_ref, q_ref)):
             return self.hold(q_cmd if np.isfinite(q_cmd).all() else q, "non-finite input", t0)
         if not math.isfinite(f_max) or f_max <= 0:
             return self.hold(q_cmd, "invalid force limit", t0)
@@ -459,7 +459,7 @@ class ContactAwareQP:
             return self.hold(q_cmd, f"malformed contact data ({e})", t0)
         if Ju.shape != (m, self.n):
             return self.hold(q_cmd, f"contact Jacobians of shape {Ju.shape}, expected ({m}, {self.n})", t0)
-        if not (_finite(Ju) and math.isfinite(sum(forces)) and math.isfinite(sum(compliances))) or (
+        if not (all_finite(Ju) and math.isfinite(sum(forces)) and math.isfinite(sum(compliances))) or (
                 m and min(compliances) < 0):
             return self.hold(q_cmd, "non-finite contact data", t0)
         f, compliance = np.array(forces), np.array(compliances)
@@ -471,7 +471,7 @@ class ContactAwareQP:
         if impact is not None:
             G, h = np.asarray(impact[0], float), np.asarray(impact[1], float)
             if G.ndim != 2 or G.shape[1] != self.n or h.shape != (G.shape[0],) or not (
-                    _finite(G) and not np.isnan(h).any()):
+                    all_finite(G) and not np.isnan(h).any()):
                 return self.hold(q_cmd, "invalid impact-bound rows", t0)
             impact = (G, h, float(impact[2]))
         shape = (m, len(groups), 0 if impact is None else impact[0].shape[0])
@@ -498,7 +498,7 @@ class ContactAwareQP:
             iters += info.iter
             infeasible |= info.status == _INFEASIBLE
             x = results.x
-            solved = info.status == _SOLVED and _finite(x)
+            solved = info.status == _SOLVED and all_finite(x)
             if solved:
                 break
             self._warm[shape] = False

@@ -40,7 +40,7 @@ import numpy as np
 from contact_aware_common.config import RobotConfig
 
 from .control_laws import LAWS
-from .control_qp import ContactTerm, QPResult
+from .control_qp import ContactTerm, QPResult, all_finite
 from .impact_bound import ImpactBound
 from .stiffness_estimation import stiff_end
 from contact_aware_common.robot_model import RobotModel
@@ -383,7 +383,7 @@ class ControllerCore:
             self.q_hold = self.q_cmd.copy()
         if self.q_hold is None:
             self.q_hold = self.q_cmd.copy()
-        finite = bool(np.isfinite(q).all())
+        finite = all_finite(q)
         f_bound = self.f_max * (1.0 - self.force_margin)
         held = bool(hold_reason) or contacts is None or not finite
         impact = None
@@ -441,7 +441,7 @@ class ControllerCore:
             # impedance Kq (q_cmd - q) (a torque-sensing run pushed a wall at 208 N so)
             q_next = _clip(q, self.robot.q_min, self.robot.q_max)
         # last line of defence: limits and step bound, whatever the law returned
-        if not np.isfinite(q_next).all():
+        if not all_finite(q_next):
             q_next = self.q_cmd.copy()
         q_next = _clip(q_next, self.q_cmd - self.dq_max_tick, self.q_cmd + self.dq_max_tick)
         q_next = _clip(q_next, self.robot.q_min, self.robot.q_max)
