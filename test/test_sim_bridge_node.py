@@ -62,6 +62,12 @@ def test_publishes_franka_topics_and_holds_still(probe, launch):
     # states, not in wall time, which a loaded machine stretches)
     fast = np.diff([stamp(x) for x in js])
     assert fast.min() < 1.5e-3
+    # the stamps advance with the physics (whole control periods from one state to the next),
+    # not with the wall clock, which runs ahead of a simulator that falls behind; only a resync
+    # (more than 20 periods behind) may break that
+    ns = np.diff([x.header.stamp.sec * 1_000_000_000 + x.header.stamp.nanosec for x in js])
+    whole = np.mean(ns % 1_000_000 == 0)
+    assert whole > 0.95, (whole, ns[:20])
     period = states_between(js, viewer)
     assert 25 <= period <= 45, period
     sim.stop()

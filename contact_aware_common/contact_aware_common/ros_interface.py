@@ -63,11 +63,15 @@ def ensure_local_discovery():
 
 
 def stamp_from_seconds(t: float):
-    from builtin_interfaces.msg import Time
-
     # whole nanoseconds first: splitting the float into seconds and a rounded fraction stamped
     # 9.9999999997 s (the 10 000th 1 ms step) as (9, 0), a state 1 s in the past
-    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return stamp_from_nanoseconds(int(round(t * 1e9)))
+
+
+def stamp_from_nanoseconds(ns: int):
+    from builtin_interfaces.msg import Time
+
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
     return Time(sec=sec, nanosec=nanosec)
 
 

@@ -11,6 +11,12 @@ trajectory the reference is). The trajectory's clock runs at the rate of the goa
 
 * it stands still while the core holds for its inputs, so that a trajectory resumes where it
   was held;
+* it advances by at most ``MAX_CLOCK_STEP`` (5 ms) from one tick to the next: after a gap in the
+  stamps (a stalled process, or a simulator that fell behind real time and stamped its next
+  state later than its physics had advanced) the reference goes on from where it was instead
+  of jumping ahead of the arm by the gap, which a command bounded per tick then chases at full
+  speed (a realtime demo whose simulator ran at 0.4 of real time with wall-clock stamps drove
+  the hand into the bay floor at 141-190 N so);
 * it stands still while a contact force is at its bound (``f_i >= f_bound_i``, until every
   force is ``force_margin`` times its cap under its bound): the QP is then what keeps the force, and a
   reference that runs on while the arm is blocked leaves the command ever further ahead of the
@@ -72,6 +78,11 @@ STATE_HISTORY = 50  # joint states kept by stamp (ticks) for the contact delay
 # at the bound, -1 this share above it (module docstring)
 RESTRICTED_SLOWDOWN = 0.5
 FORCE_RATE_FILTER = 0.05  # s, the time constant of a restricted contact's force-rate filter
+# s, the most the trajectory's and the goal's clocks advance from one tick to the next: a larger
+# gap between two ticks' stamps means states went unanswered for longer than a robot allows
+# (a Franka stops after 20 missed commands), and the reference must not jump ahead of the arm by
+# the gap (module docstring)
+MAX_CLOCK_STEP = 0.005
 
 
 def _clip(x, lo, hi):
@@ -272,8 +283,9 @@ class ControllerCore:
         if self._t_clock is None:
             self._t_clock = t
         # a stamp behind the last one (reordered, or a bad stamp) moves neither clock, and the
-        # clock is not set back by it (the next good stamp would then advance it twice)
-        dt = max(0.0, t - self._t_clock)
+        # clock is not set back by it (the next good stamp would then advance it twice); a gap
+        # between two ticks advances them by at most MAX_CLOCK_STEP (module docstring)
+        dt = min(max(0.0, t - self._t_clock), MAX_CLOCK_STEP)
         self._t_clock = max(self._t_clock, t)
         if held_for_inputs or self.trajectory is None:
             return

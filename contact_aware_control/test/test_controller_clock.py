@@ -136,6 +136,19 @@ def test_a_stamp_behind_the_last_one_does_not_advance_the_clock_twice():
     assert c.goal_time() == pytest.approx(0.102, abs=1e-9)
 
 
+def test_a_gap_in_the_stamps_advances_the_clocks_by_at_most_the_clock_step():
+    """A state stamped 0.5 s after the last one (a stalled loop) moves the reference and the
+    goal's clock on by MAX_CLOCK_STEP, not by the gap; the ticks after it run as before."""
+    from contact_aware_control.controller import MAX_CLOCK_STEP
+    c, q0 = core()
+    drive(c, q0, [None] * 100)                 # t = 0.1
+    c.tick(0.6, q0, [])                        # 0.5 s later
+    assert c.trajectory_time() == pytest.approx(0.1 + MAX_CLOCK_STEP, abs=1e-9)
+    assert c.goal_time() == pytest.approx(0.1 + MAX_CLOCK_STEP, abs=1e-9)
+    drive(c, q0, [None] * 10, t0=0.6)
+    assert c.trajectory_time() == pytest.approx(0.1 + MAX_CLOCK_STEP + 0.01, abs=1e-9)
+
+
 def _band_on(links_forces, obj="band_low"):
     return [ContactInput(l, np.array([0.4, 0.1, 0.5 + 0.05 * i]), np.array([0.0, 0.0, -1.0]), f, 300.0, obj, 100.0)
             for i, (l, f) in enumerate(links_forces)]

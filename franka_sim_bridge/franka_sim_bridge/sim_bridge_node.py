@@ -11,8 +11,15 @@ malformed command is logged, counted and ignored (the last valid command is kept
 
 Modes (parameter ``mode``):
 
-* ``realtime``: one physics step per 1/rate s of wall clock; stamps use the wall clock, like the
-  robot. Late steps (finished after their deadline) are counted.
+* ``realtime``: one physics step per 1/rate s of wall clock, like the robot. A state is stamped
+  with the wall clock at which the stepping started (or last resynchronised) plus the simulated
+  time since, so that stamps advance with the physics: a simulator that falls behind real time
+  must not stamp its states with a clock that runs ahead of its physics, or a controller whose
+  trajectory clock follows the stamps drives the arm faster than planned (a demo at 0.4 of real
+  time hit the bay floor at 141-190 N with wall-clock stamps). Late steps (finished after their
+  deadline) are counted; a simulator more than 20 periods behind resynchronises: the wall time
+  it did not simulate is counted (``resyncs``, ``unsimulated``) and the stamps jump to the wall
+  clock, a gap that the controller's clock does not follow (``controller.MAX_CLOCK_STEP``).
 * ``lockstep``: stamps use simulation time and ``/clock`` is published. After publishing the
   state of step k the simulator waits until a command arrives (or ``lockstep_timeout`` of wall
   time passed, counted) and then steps, so a closed loop is reproducible on any machine. With
@@ -154,6 +161,8 @@ class SimBridgeNode(Node):
         self.cmd_latency: list[float] = []  # wall time from a joint state to the next command
         self._last_pub = None
         self._wall_start = None
+        self._stamp_offset = None  # realtime: ns, stamp - simulated time (set at the start and at a resync)
+        self.resyncs, self.unsimulated = 0, 0.0  # realtime: resynchronisations, wall time not simulated (s)
         self.finished = threading.Event()
 
         self.frames = None
@@ -224,7 +233,10 @@ class SimBridgeNode(Node):
     def _stamp(self):
         if self.mode == "lockstep":
             return ri.stamp_from_seconds(self.sim.time)
-        return self.get_clock().now().to_msg()
+        sim_ns = int(round(self.sim.time * 1e9))
+        if self._stamp_offset is None:  # the start, or a resync: the stamps meet the wall clock
+            self._stamp_offset = self.get_clock().now().nanoseconds - sim_ns
+        return ri.stamp_from_nanoseconds(self._stamp_offset + sim_ns)
 
     def _check_fault(self):
         """A physics fault stopped the arm: said once, in the log and latched on /sim/fault."""
@@ -371,7 +383,11 @@ class SimBridgeNode(Node):
             if time.perf_counter() > next_t + dt:
                 self.late_steps += 1
                 if time.perf_counter() > next_t + 20 * dt:  # fell far behind: resynchronise
-                    next_t = time.perf_counter()
+                    now = time.perf_counter()
+                    self.resyncs += 1
+                    self.unsimulated += now - next_t
+                    next_t = now
+                    self._stamp_offset = None  # the next stamp is the wall clock's (module docstring)
                     self._missed = 0  # the controller had no states to answer meanwhile
 
     def stop(self):
@@ -408,7 +424,8 @@ class SimBridgeNode(Node):
         if self.mode == "realtime" and self.step_periods:
             s.update(period_p50=float(np.percentile(per, 50)), period_p99=float(np.percentile(per, 99)),
                      period_max=float(per.max()),
-                     on_time_share=1.0 - self.late_steps / max(self.steps, 1))
+                     on_time_share=1.0 - self.late_steps / max(self.steps, 1),
+                     resyncs=self.resyncs, unsimulated=self.unsimulated)
         return s
 
 
@@ -418,7 +435,8 @@ def format_summary(s: dict) -> str:
     if s["mode"] == "realtime" and "period_p50" in s:
         parts.append(f"late steps {s['late_steps']} ({100 * (1 - s['on_time_share']):.2f} %), step period "
                      f"p50 {1e3 * s['period_p50']:.3f} ms p99 {1e3 * s['period_p99']:.3f} ms "
-                     f"max {1e3 * s['period_max']:.3f} ms")
+                     f"max {1e3 * s['period_max']:.3f} ms; fell behind real time {s['resyncs']} times, "
+                     f"{s['unsimulated']:.3f} s of wall time not simulated")
     else:
         parts.append(f"lockstep timeouts {s['lockstep_timeouts']}, steps paced while idle {s['paced_steps']}")
     if "command_latency_p50" in s:
