@@ -344,8 +344,8 @@ def run(a, stop: threading.Event) -> int:
             client.close()
     for p in procs:
         line = next((l for l in p.output.splitlines() if "summary:" in l or "[mcap_recorder] wrote" in l), "")
-        if line:
-            say(f"{p.name}: {line.split('] ', 1)[-1][:300]}")
+        if line:  # the simulator's in full (the loop's timing), the others' first 300 characters
+            say(f"{p.name}: {line.split('] ', 1)[-1][:None if p.name == 'sim' else 300]}")
     summary["wall_time"] = time.monotonic() - t0
     summary["bag_messages"], bag_error = _check_bag(procs, run_dir)
     if bag_error:
