@@ -197,19 +197,16 @@ class ControllerCore:
         return self._elapsed
 
     def _kind(self, link: str, obj: str) -> tuple[bool, bool]:
-        """``(restricted, in_load)`` of a contact (``_restricted``, ``_in_load``), worked out
-        once per (link, object): they depend on the names and the constructor's options only,
-        and every tick asks them of every contact two or three times."""
+        """``(restricted, in_load)`` of a contact: restricted, a link outside band_contact_links on
+        anything but a cabinet part (a finger on a band); in_load, ``_in_load``. Worked out once
+        per (link, object): they depend on the names and the constructor's options only, and
+        every tick asks them of every contact two or three times."""
         key = (link, obj)
         kind = self._kinds.get(key)
         if kind is None:
             restricted = link not in self.band_links and not obj.startswith(RIGID_OBJECT_PREFIX)
             kind = self._kinds[key] = (restricted, self.band_load_bound and is_band(obj) and link in self.band_links)
         return kind
-
-    def _restricted(self, link: str, obj: str) -> bool:
-        """A link outside band_contact_links on anything but a cabinet part (a finger on a band)."""
-        return self._kind(link, obj)[0]
 
     def _bound_of(self, link: str, obj: str, f_bound: float) -> float:
         """A contact's force bound: ``f_bound`` (under f_max), at most its cap (``_cap_of``)."""
