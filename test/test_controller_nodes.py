@@ -137,10 +137,14 @@ def test_stale_state_makes_the_controller_hold(probe, launch):
         pub_js.publish(m)
 
     assert probe.wait_for(lambda: pub_js.get_subscription_count() > 0, 30), ctl.output
-    for _ in range(100):
+    # fresh states until the controller answers them (its subscription is matched before the
+    # node spins: on a cold start, a fixed burst of states could all come before its first tick)
+    deadline = time.monotonic() + 30
+    while len(cmds) <= 20 and time.monotonic() < deadline:
         send(0.0)
         time.sleep(0.003)
-    assert probe.wait_for(lambda: len(cmds) > 20, 30), ctl.output
+    assert len(cmds) > 20, ctl.output
+    assert probe.wait_for(lambda: len(status) > 0, 30), ctl.output
     assert status[-1].mode in (ControllerStatus.MODE_IDLE, ControllerStatus.MODE_TRACKING)
     # a goal that would move the arm, then the state goes stale
     action = probe.action(ExecuteTrajectory, ri.EXECUTE_TRAJECTORY)
