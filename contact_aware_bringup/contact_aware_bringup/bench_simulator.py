@@ -41,7 +41,7 @@ def lockstep_rtf(seconds):
 
     rclpy.init()
     node = rclpy.create_node("echo_controller")
-    pub = node.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS, event_callbacks=ri.NO_PUB_EVENTS)
+    pub = ri.publisher(node, Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
     cmd = Float64MultiArray()
 
     def on_state(m):
@@ -49,7 +49,7 @@ def lockstep_rtf(seconds):
             cmd.data = list(m.position)
         pub.publish(cmd)
 
-    node.create_subscription(JointState, ri.JOINT_STATES, on_state, ri.STATE_SUB_QOS, event_callbacks=ri.NO_SUB_EVENTS)
+    ri.subscription(node, JointState, ri.JOINT_STATES, on_state, ri.STATE_SUB_QOS)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     stop = threading.Event()

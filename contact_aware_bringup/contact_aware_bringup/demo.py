@@ -92,13 +92,11 @@ class DemoClient:
         self.actions = {}
         self.procs = []   # the run's node processes (NodeProcess): one that exits ends a wait
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        # without rclpy's default QoS event handlers (ros_interface.NO_SUB_EVENTS): the ground
+        # without rclpy's default QoS event handlers (ros_interface.subscription): the ground
         # truth comes at 1 kHz, and every handler costs at each of the executor's wake-ups
-        self.node.create_subscription(ContactArray, ri.SIM_CONTACTS, self._on_contacts, reliable,
-                                      event_callbacks=ri.NO_SUB_EVENTS)
-        self.node.create_subscription(PoseStamped, ri.CURRENT_POSE, self._on_pose, ri.STATE_SUB_QOS,
-                                      event_callbacks=ri.NO_SUB_EVENTS)
-        self.node.create_subscription(String, ri.SIM_FAULT, self._on_fault, ri.FAULT_QOS, event_callbacks=ri.NO_SUB_EVENTS)
+        ri.subscription(self.node, ContactArray, ri.SIM_CONTACTS, self._on_contacts, reliable)
+        ri.subscription(self.node, PoseStamped, ri.CURRENT_POSE, self._on_pose, ri.STATE_SUB_QOS)
+        ri.subscription(self.node, String, ri.SIM_FAULT, self._on_fault, ri.FAULT_QOS)
         self.spinner = Spinner(self.node)
 
     def _on_contacts(self, msg):

@@ -124,12 +124,11 @@ class Recorder(Node):
             self.channels[topic] = ch
             self.types[topic] = datatype
             self.counts[topic] = 0
-            # without rclpy's default QoS event handlers (ros_interface.NO_SUB_EVENTS): the QoS
+            # without rclpy's default QoS event handlers (ros_interface.subscription): the QoS
             # follows the publishers' own, and with two handlers a topic the executor's every
             # wake-up cost 393 us of CPU for 20 topics against 140 us without, a message each at
             # the 1 kHz topics
-            self.subs[topic] = self.create_subscription(cls, topic, self._writer_for(topic, ch), qos, raw=True,
-                                                        event_callbacks=ri.NO_SUB_EVENTS)
+            self.subs[topic] = ri.subscription(self, cls, topic, self._writer_for(topic, ch), qos, raw=True)
             self.get_logger().info(f"subscribed to {topic} ({datatype}, "
                                    f"{'best effort' if best_effort else 'reliable'}"
                                    f"{', transient local' if latched else ''})")

@@ -101,14 +101,10 @@ class ControllerNode(Node):
         # One single-threaded executor: a two-thread executor with separate callback groups for
         # the tick and the goals was tried and made the lockstep tick 2-3 times slower and
         # changed which contact message a state is paired with (README, "Known weaknesses").
-        self.pub_cmd = self.create_publisher(Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS,
-                                             event_callbacks=ri.NO_PUB_EVENTS)
-        self.pub_status = self.create_publisher(ControllerStatus, ri.CONTROLLER_STATUS, ri.STATE_PUB_QOS,
-                                                event_callbacks=ri.NO_PUB_EVENTS)
-        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS,
-                                 event_callbacks=ri.NO_SUB_EVENTS)
-        sub = self.create_subscription(ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS,
-                                       event_callbacks=ri.NO_SUB_EVENTS)
+        self.pub_cmd = ri.publisher(self, Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
+        self.pub_status = ri.publisher(self, ControllerStatus, ri.CONTROLLER_STATUS, ri.STATE_PUB_QOS)
+        ri.subscription(self, JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS)
+        sub = ri.subscription(self, ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS)
         self.contacts_topic = sub.topic_name  # after remapping
         # the action server runs in a child process (goal_receiver): converting a large goal
         # message holds the GIL for seconds, which would stall the tick

@@ -49,15 +49,11 @@ class EstimatorNode(Node):
             raise ConfigError(str(e)) from None
         self.contacts = None
         self.tau_ext = None
-        self.pub = self.create_publisher(ContactArray, ri.CONTACTS_ESTIMATED, ri.STATE_PUB_QOS,
-                                         event_callbacks=ri.NO_PUB_EVENTS)
-        self.create_subscription(ContactArray, ri.CONTACTS_MEASURED, self._on_contacts, ri.STATE_SUB_QOS,
-                                 event_callbacks=ri.NO_SUB_EVENTS)
-        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS,
-                                 event_callbacks=ri.NO_SUB_EVENTS)
+        self.pub = ri.publisher(self, ContactArray, ri.CONTACTS_ESTIMATED, ri.STATE_PUB_QOS)
+        ri.subscription(self, ContactArray, ri.CONTACTS_MEASURED, self._on_contacts, ri.STATE_SUB_QOS)
+        ri.subscription(self, JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS)
         if self.source == "joint_torque":
-            self.create_subscription(JointState, ri.EXTERNAL_TORQUES, self._on_tau, ri.STATE_SUB_QOS,
-                                     event_callbacks=ri.NO_SUB_EVENTS)
+            ri.subscription(self, JointState, ri.EXTERNAL_TORQUES, self._on_tau, ri.STATE_SUB_QOS)
         self.bad_messages = 0
         self.get_logger().info(f"stiffness estimator for {self.robot.name}, forces from {self.source}")
 

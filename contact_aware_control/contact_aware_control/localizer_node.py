@@ -146,12 +146,9 @@ class LocalizerNode(Node):
             self._link = CandidateLink(self.core, v.robot, v.scene, dict(
                 candidate_distance=v.candidate_distance, cone_angle=v.cone_angle,
                 candidate_points=v.candidate_points))
-        self.pub = self.create_publisher(ContactArray, ri.CONTACTS_MEASURED, ri.STATE_PUB_QOS,
-                                         event_callbacks=ri.NO_PUB_EVENTS)
-        self.create_subscription(JointState, ri.EXTERNAL_TORQUES, self._on_tau, ri.STATE_SUB_QOS,
-                                 event_callbacks=ri.NO_SUB_EVENTS)
-        self.create_subscription(JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS,
-                                 event_callbacks=ri.NO_SUB_EVENTS)
+        self.pub = ri.publisher(self, ContactArray, ri.CONTACTS_MEASURED, ri.STATE_PUB_QOS)
+        ri.subscription(self, JointState, ri.EXTERNAL_TORQUES, self._on_tau, ri.STATE_SUB_QOS)
+        ri.subscription(self, JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS)
         self.get_logger().info(
             f"contact localiser for {self.robot.name} in scene '{scene.name}': {len(scene.boxes)} boxes, "
             f"{len(scene.bands)} bands, {len(self.core.surface)} surface points; taring over "

@@ -123,31 +123,21 @@ class SimBridgeNode(Node):
         self.aux_every = max(1, int(round(rate / max(gp("aux_rate"), 1e-3))))
         self.contacts_every = max(1, int(round(rate / max(gp("contacts_rate"), 1e-3))))
 
-        self.pub_js = self.create_publisher(JointState, ri.JOINT_STATES, ri.STATE_PUB_QOS,
-                                            event_callbacks=ri.NO_PUB_EVENTS)
-        self.pub_js_viewer = self.create_publisher(JointState, ri.JOINT_STATES_MERGED, ri.STATE_PUB_QOS,
-                                                   event_callbacks=ri.NO_PUB_EVENTS)
-        self.pub_tau_ext = self.create_publisher(JointState, ri.EXTERNAL_TORQUES, ri.BEST_EFFORT_PUB_QOS,
-                                                 event_callbacks=ri.NO_PUB_EVENTS)
-        self.pub_wrench = self.create_publisher(WrenchStamped, ri.EXTERNAL_WRENCH, ri.BEST_EFFORT_PUB_QOS,
-                                                event_callbacks=ri.NO_PUB_EVENTS)
-        self.pub_pose = self.create_publisher(PoseStamped, ri.CURRENT_POSE, ri.STATE_PUB_QOS,
-                                              event_callbacks=ri.NO_PUB_EVENTS)
-        self.pub_contacts = self.create_publisher(ContactArray, ri.SIM_CONTACTS, ri.STATE_PUB_QOS,
-                                                  event_callbacks=ri.NO_PUB_EVENTS)
-        self.pub_bands = self.create_publisher(BandArray, ri.SIM_BANDS, ri.STATE_PUB_QOS,
-                                               event_callbacks=ri.NO_PUB_EVENTS)
-        self.pub_fault = self.create_publisher(String, ri.SIM_FAULT, ri.FAULT_QOS,
-                                               event_callbacks=ri.NO_PUB_EVENTS)
+        self.pub_js = ri.publisher(self, JointState, ri.JOINT_STATES, ri.STATE_PUB_QOS)
+        self.pub_js_viewer = ri.publisher(self, JointState, ri.JOINT_STATES_MERGED, ri.STATE_PUB_QOS)
+        self.pub_tau_ext = ri.publisher(self, JointState, ri.EXTERNAL_TORQUES, ri.BEST_EFFORT_PUB_QOS)
+        self.pub_wrench = ri.publisher(self, WrenchStamped, ri.EXTERNAL_WRENCH, ri.BEST_EFFORT_PUB_QOS)
+        self.pub_pose = ri.publisher(self, PoseStamped, ri.CURRENT_POSE, ri.STATE_PUB_QOS)
+        self.pub_contacts = ri.publisher(self, ContactArray, ri.SIM_CONTACTS, ri.STATE_PUB_QOS)
+        self.pub_bands = ri.publisher(self, BandArray, ri.SIM_BANDS, ri.STATE_PUB_QOS)
+        self.pub_fault = ri.publisher(self, String, ri.SIM_FAULT, ri.FAULT_QOS)
         self._fault_reported = False
-        self.pub_clock = (self.create_publisher(Clock, ri.CLOCK, ri.CLOCK_QOS, event_callbacks=ri.NO_PUB_EVENTS)
+        self.pub_clock = (ri.publisher(self, Clock, ri.CLOCK, ri.CLOCK_QOS)
                           if self.mode == "lockstep" else None)
-        self.create_subscription(Float64MultiArray, ri.COMMANDS, self._on_command, ri.COMMAND_QOS,
-                                 event_callbacks=ri.NO_SUB_EVENTS)
+        ri.subscription(self, Float64MultiArray, ri.COMMANDS, self._on_command, ri.COMMAND_QOS)
         if self.idle_period > 0:
-            self.create_subscription(GoalStatusArray, gp("idle_action").rstrip("/") + "/_action/status",
-                                     self._on_action_status, qos_profile_action_status_default,
-                                     event_callbacks=ri.NO_SUB_EVENTS)
+            ri.subscription(self, GoalStatusArray, gp("idle_action").rstrip("/") + "/_action/status",
+                            self._on_action_status, qos_profile_action_status_default)
 
         self._cmd_lock = threading.Lock()
         self._cmd_event = threading.Event()
