@@ -242,7 +242,7 @@ def lower_chain(s, h, length, tol=1e-9) -> np.ndarray:
     segment, Li et al.'s shortest path over the surface on the mode's side), these are the
     only edges from anchor to anchor: a point below a chord blocks it, so the shortest path is
     this chain, whatever the edges' 3-D lengths. It replaces Qhull and Dijkstra on that graph,
-    which took 60 % of an evaluation (README, "Benchmarks") for the same path.
+    which took 60 % of an evaluation (docs/results/benchmarks-history.md) for the same path.
 
     The lowest point ``m`` is a vertex, and the chain lies on or below the two chords anchor ->
     ``m`` -> anchor: a point more than ``tol`` above them is inside the triangle they make with
