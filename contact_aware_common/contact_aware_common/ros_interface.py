@@ -52,7 +52,7 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
 # wait set at every wake-up, whatever its entity's rate. Measured (one executor, a node with two
 # subscriptions and two publishers, `spin_once` with nothing to do): 131 us of CPU a wake-up with
 # the handlers, 93 us without. A QoS mismatch on these topics shows as no data instead of a
-# warning (README, "Benchmarks"). They make them with :func:`publisher` and :func:`subscription`.
+# warning (README, "Benchmarks"; docs/results/benchmarks-history.md). They make them with :func:`publisher` and :func:`subscription`.
 def publisher(node, msg_type, topic, qos):
     """``node.create_publisher`` without the default QoS event handlers (above)."""
     return node.create_publisher(msg_type, topic, qos,
@@ -101,7 +101,7 @@ def joint_positions(msg, joint_names) -> np.ndarray | None:
     return q if np.all(np.isfinite(q)) else None
 
 
-def run_node(make_node, name, *, spin=None, on_exit=None, args=None) -> int:
+def run_node(make_node, name, *, spin=None, on_exit=None, args=None, own_thread=False) -> int:
     """The ``main`` of every node: init, build the node (a configuration error is printed and
     exits with 2, nothing started; Ctrl-C while building exits with 0), spin until Ctrl-C or
     shutdown, clean up. ``spin(node)``
@@ -110,25 +110,46 @@ def run_node(make_node, name, *, spin=None, on_exit=None, args=None) -> int:
 
     After the node is built, ``gc.freeze()`` moves every object of the start-up (modules, robot
     and scene models, solvers) into the collector's permanent generation, so that the
-    collections the 1 kHz callbacks trigger do not traverse them."""
+    collections the 1 kHz callbacks trigger do not traverse them.
+
+    ``own_thread``: the node publishes from a thread of its own (the simulator's loop), which
+    ``on_exit`` stops. rclpy's signal handler shuts the context down on SIGINT or SIGTERM from a
+    thread of its own, before the main thread sees the interrupt, so such a thread could be
+    inside a publish while the middleware goes down (the simulator exited with a segmentation
+    fault at shutdown once). With ``own_thread`` rclpy installs no signal handler: SIGINT and
+    SIGTERM raise ``KeyboardInterrupt`` in the main thread, and the context goes down only after
+    ``on_exit`` and the node's destruction. ``spin`` must then wake up by itself (a timeout),
+    since no signal wakes rclpy's wait."""
     return run_nodes([make_node], name, spin=None if spin is None else (lambda nodes: spin(nodes[0])),
-                     on_exit=None if on_exit is None else (lambda nodes: on_exit(nodes[0])), args=args)
+                     on_exit=None if on_exit is None else (lambda nodes: on_exit(nodes[0])), args=args,
+                     own_thread=own_thread)
 
 
-def run_nodes(makers, name, *, spin=None, on_exit=None, args=None) -> int:
+def _raise_keyboard_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def run_nodes(makers, name, *, spin=None, on_exit=None, args=None, own_thread=False) -> int:
     """:func:`run_node` for several nodes in one process (a component container): they are
     built in order (a configuration error in any of them destroys those already built and exits
     with 2), then spun by one single-threaded executor, or by ``spin(nodes)``. ``on_exit(nodes)``
-    as in :func:`run_node`."""
+    and ``own_thread`` as in :func:`run_node`."""
     import gc
+    import signal
     import sys
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     from .config import ConfigError
 
-    rclpy.init(args=args)
+    if own_thread:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        signal.signal(signal.SIGINT, _raise_keyboard_interrupt)
+        signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    else:
+        rclpy.init(args=args)
     nodes = []
     try:
         for make in makers:

@@ -456,7 +456,8 @@ def _stop(node):
 
 
 def main(args=None):
-    return ri.run_node(SimBridgeNode, "franka_sim_bridge", spin=_spin, on_exit=_stop, args=args)
+    # the simulation loop publishes from its own thread: it is stopped before the context goes down
+    return ri.run_node(SimBridgeNode, "franka_sim_bridge", spin=_spin, on_exit=_stop, args=args, own_thread=True)
 
 if __name__ == "__main__":
     sys.exit(main())
