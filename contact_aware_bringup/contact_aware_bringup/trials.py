@@ -238,6 +238,17 @@ def qp_ticks(bag_path) -> dict:
 
 
 # ----------------------------------------------------------------------------- running
+def _stop_demo(p: subprocess.Popen):
+    """SIGINT to the demo's process group (it cancels, stops its nodes, closes the bag), SIGKILL
+    after 60 s."""
+    os.killpg(p.pid, signal.SIGINT)
+    try:
+        p.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait()
+
+
 def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, extra_args=(),
                 sensing: str = "skin") -> dict:
     """One demo run of a variant; returns the row of the table (verdict, nodes' reports, time).
@@ -259,12 +270,11 @@ def run_variant(v: Variant, base: dict, out: Path, law: str, timeout: float, ext
             p.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             timed_out = True
-            os.killpg(p.pid, signal.SIGINT)  # the demo cancels, stops its nodes, closes the bag
-            try:
-                p.wait(timeout=60)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait()
+            _stop_demo(p)
+        except KeyboardInterrupt:
+            # the demo runs in a session of its own, so Ctrl-C does not reach it: stop it too
+            _stop_demo(p)
+            raise
     wall = time.monotonic() - t0
     summary = {}
     if (run_dir / "summary.json").exists():
