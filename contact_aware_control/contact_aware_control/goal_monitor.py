@@ -9,7 +9,13 @@ while the trajectory's clock standing at a force bound or running back does coun
 outcomes, checked in this order every tick:
 
 * ``QP_FAILED``: the control law failed (and the controller held) on ``max_qp_failures``
-  consecutive ticks;
+  consecutive ticks (50: 50 ms at 1 kHz). A failed tick holds at the measured state, as safe
+  as the hold for inputs below, so the goal ends only when the law keeps failing: several new
+  contacts that start rigid (the estimator's first stiffness comes after its ``interval`` of
+  10 ticks of motion along them) can leave the QP ill-conditioned for a few tens of ticks, and
+  with 5 a torque-sensing trial (variant 46) ended when 4-5 rigid band contacts appeared at
+  once, two of them on one link (proxsuite out of iterations; replayed from the bag, the QP
+  solved again 15 ms later, once the first finite estimates came);
 * ``FAULT``: the controller held for its inputs (no contact information, stale or rejected
   contacts, a stale joint state) for ``hold_timeout`` s in a row. With no publisher of the
   contact estimates, the goal ends so, saying why, instead of waiting for a settle time;
@@ -41,7 +47,7 @@ class MonitorConfig:
     force_tolerance: float = 1.1     # a measured force above this x f_max is a violation
     stuck_time: float = 1.0          # s without progress at the force limit
     settle_timeout: float = 5.0      # s after the trajectory's end
-    max_qp_failures: int = 5         # consecutive ticks
+    max_qp_failures: int = 50        # consecutive ticks (module docstring)
     hold_timeout: float = 5.0        # s held for the inputs in a row
 
     def __post_init__(self):

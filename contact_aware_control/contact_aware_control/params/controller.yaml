@@ -114,8 +114,8 @@ contact_aware_controller:
       gt_eq<>: [1.0]
   max_qp_failures:
     type: int
-    default_value: 5
-    description: "consecutive ticks on which the QP failed (and the controller held) that end a goal with QP_FAILED"
+    default_value: 50
+    description: "consecutive ticks on which the QP failed (and the controller held at the measured state) that end a goal with QP_FAILED"
     read_only: true
     validation:
       gt_eq<>: [1]
