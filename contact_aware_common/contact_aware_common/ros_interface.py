@@ -52,7 +52,7 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
 # wait set at every wake-up, whatever its entity's rate. Measured (one executor, a node with two
 # subscriptions and two publishers, `spin_once` with nothing to do): 131 us of CPU a wake-up with
 # the handlers, 93 us without. A QoS mismatch on these topics shows as no data instead of a
-# warning (README, "Benchmarks"; docs/results/benchmarks-history.md). They make them with :func:`publisher` and :func:`subscription`.
+# warning (README, "Benchmarks"). They make them with :func:`publisher` and :func:`subscription`.
 def publisher(node, msg_type, topic, qos):
     """``node.create_publisher`` without the default QoS event handlers (above)."""
     return node.create_publisher(msg_type, topic, qos,
