@@ -226,7 +226,7 @@ def judge(bag_path, goal_position, force_limit: float, robot, band_names=()) -> 
 
 def qp_ticks(bag_path) -> dict:
     """The controller's own counts of QP ticks (``ControllerStatus``: solved with a soft row in
-    use, retried, with a PRIMAL_INFEASIBLE solve), from its last status in the bag: a node's
+    use, retried, with a PRIMAL_INFEASIBLE solve, failed and held), from its last status in the bag: a node's
     report, not ground truth; the tool shows them beside the verdict (issue "Soft contacts",
     item 3). Only the counts the bag's messages have (the baselines solve no QP)."""
     from .bag import messages
@@ -555,7 +555,8 @@ def main(argv=None):
               f"above {FORCE_TOLERANCE * RESTRICTED_LINK_FORCE:.1f} N in {t['restricted_link_over_bound']}"
               + (f", QP ticks with a soft row in use {t['relaxed_ticks']} in {t['runs_with_relaxed_ticks']} runs, "
                  f"retried {t['retried_ticks']} in {t['runs_with_retried_ticks']}, with a PRIMAL_INFEASIBLE solve "
-                 f"{t['infeasible_ticks']} in {t['runs_with_infeasible_ticks']}" if law == "qp" else "")
+                 f"{t['infeasible_ticks']} in {t['runs_with_infeasible_ticks']}, failed (held) "
+                 f"{t.get('failed_ticks', 0)} in {t.get('runs_with_failed_ticks', 0)}" if law == "qp" else "")
               + (f", localiser right link {100 * t['localizer_right_link_share']:.0f} % of {t['localizer_truth_samples']} "
                  f"samples, median force error {t['localizer_median_force_error']:.1f} N"
                  if "localizer_right_link_share" in t else ""))

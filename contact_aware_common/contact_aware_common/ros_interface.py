@@ -21,8 +21,9 @@ CONTACTS_MEASURED = "/contacts/measured"
 CONTACTS_ESTIMATED = "/contacts/estimated"
 CONTROLLER_STATUS = "/contact_aware_controller/status"
 # its QP tick counts (ControllerStatus fields; control_qp.QPResult): solved with a soft row in use,
-# retried after a first solve that failed, with a solve that ended PRIMAL_INFEASIBLE
-QP_TICKS = ("relaxed_ticks", "retried_ticks", "infeasible_ticks")
+# retried after a first solve that failed, with a solve that ended PRIMAL_INFEASIBLE, whose law
+# failed (the controller held at the measured state)
+QP_TICKS = ("relaxed_ticks", "retried_ticks", "infeasible_ticks", "failed_ticks")
 EXECUTE_TRAJECTORY = "/contact_aware_controller/execute_trajectory"
 PLAN_REACH = "/contact_aware_planner/plan_reach"
 PLANNER_MARKERS = "/contact_aware_planner/markers"

@@ -11,6 +11,10 @@ trajectory the reference is). The trajectory's clock runs at the rate of the goa
 
 * it stands still while the core holds for its inputs, so that a trajectory resumes where it
   was held;
+* it stands still on a tick whose control law failed (the QP not solved: the core holds at the
+  measured state), while the goal's clock runs on: the reference waits for the arm it no longer
+  drives, instead of running up to ``max_qp_failures`` ticks ahead of it (50 ms), which the
+  first solved tick would then chase;
 * it advances by at most ``MAX_CLOCK_STEP`` (5 ms) from one tick to the next: after a gap in the
   stamps (a stalled process, or a simulator that fell behind real time and stamped its next
   state later than its physics had advanced) the reference goes on from where it was instead
@@ -404,6 +408,7 @@ class ControllerCore:
         rate = 1.0 if held else self._force_rate(contacts, f_bound, t)
         if impact is not None and rate > 0.0:
             rate = min(rate, self._impact_rate(impact[0], impact[1]))
+        s_before = self._s
         self._advance_clock(t, held, rate)
         q_contacts = self.state_at(contacts_time) if contacts and contacts_time is not None else None
         if finite:
@@ -449,6 +454,7 @@ class ControllerCore:
             # command, which in a contact can lie ahead of the arm and keep pushing through the
             # impedance Kq (q_cmd - q) (a torque-sensing run pushed a wall at 208 N so)
             q_next = _clip(q, self.robot.q_min, self.robot.q_max)
+            self._s = s_before  # the trajectory's clock stands (module docstring)
         # last line of defence: limits and step bound, whatever the law returned
         if not all_finite(q_next):
             q_next = self.q_cmd.copy()

@@ -124,8 +124,9 @@ class ControllerNode(Node):
         self.late_ticks = 0
         # QP ticks (control_qp.QPResult): solved with a soft row in use (the hard rows f' >= 0
         # and f' <= max(f, f_max) contradicted the contact model), whose first solve did not
-        # succeed (the retry ran), and with a solve that ended PRIMAL_INFEASIBLE
-        self.relaxed_ticks = self.retried_ticks = self.infeasible_ticks = 0
+        # succeed (the retry ran), with a solve that ended PRIMAL_INFEASIBLE, and whose law failed
+        # (held at the measured state: the goal monitor's QP failures)
+        self.relaxed_ticks = self.retried_ticks = self.infeasible_ticks = self.failed_ticks = 0
         self.bad_states = 0
         self.last_q = None
         self.last_t = None
@@ -192,6 +193,7 @@ class ControllerNode(Node):
         self.relaxed_ticks += out.result.relaxed
         self.retried_ticks += out.result.retried
         self.infeasible_ticks += out.result.infeasible
+        self.failed_ticks += out.held and not hold
         self.last_q, self.last_t = q, t
         self.mode = (ControllerStatus.MODE_HOLDING if out.held and hold else
                      ControllerStatus.MODE_TRACKING if self.goal is not None else ControllerStatus.MODE_IDLE)
@@ -216,7 +218,8 @@ class ControllerNode(Node):
         s.qp_solve_time = float(out.result.solve_time)
         s.tick_compute_time = float(dt)
         s.ticks, s.late_ticks = self.ticks, self.late_ticks
-        s.relaxed_ticks, s.retried_ticks, s.infeasible_ticks = self.relaxed_ticks, self.retried_ticks, self.infeasible_ticks
+        for k in ri.QP_TICKS:
+            setattr(s, k, getattr(self, k))
         s.qp_status = int(out.result.status)
         self.pub_status.publish(s)
 
@@ -301,7 +304,7 @@ def _report(node):
     ages = ", ".join(f"{k} ms: {v}" for k, v in sorted(node.contact_age_hist.items()))
     print(f"[contact_aware_controller] {node.ticks} ticks, {node.late_ticks} late (> 1 ms), "
           f"QP: {node.relaxed_ticks} solved with a soft row in use (f' >= 0 or the cap), {node.retried_ticks} retried, "
-          f"{node.infeasible_ticks} with a PRIMAL_INFEASIBLE solve; "
+          f"{node.infeasible_ticks} with a PRIMAL_INFEASIBLE solve, {node.failed_ticks} failed (held); "
           f"{node.bad_states} bad states, {node.rejected_contacts} ticks with rejected contacts, "
           f"{node.clamped_contacts} clamped and {node.merged_contacts} merged contact values; "
           f"contact age at tick: {ages}", flush=True)

@@ -3,6 +3,7 @@ issue "the 1 kHz loop never stalls"): counted in solver iterations, not in time.
 import math
 
 import numpy as np
+import pytest
 
 from contact_aware_common.config import load_robot
 from contact_aware_control.contact_input import ContactLimits, admit
@@ -84,3 +85,28 @@ def test_a_qp_that_runs_out_of_iterations_holds_at_the_measured_state():
     step = ROBOT.dq_max * 1e-3
     np.testing.assert_allclose(out.q_cmd, np.clip(q, ahead - step, ahead + step), atol=1e-12)
     assert np.all(np.abs(out.q_cmd - q) <= np.abs(ahead - q) + 1e-12)  # towards the arm
+
+
+def test_the_trajectory_clock_stands_while_the_law_fails_and_runs_on_when_it_solves():
+    """A failed QP tick holds the arm, so the reference waits for it: the trajectory's time
+    stands over 30 failed ticks while the goal's clock runs on, and advances again, one tick at
+    a time, once the QP solves."""
+    c = tracking_core()
+    q = ROBOT.home.copy()
+    for k in range(100):
+        c.tick(k * 1e-3, q, [])
+    s0, g0 = c.trajectory_time(), c.goal_time()
+    wall = [ContactInput("panda_link7", np.array([0.4, 0.1, 0.5]), np.array([0.0, 1.0, 0.0]), 5.0, math.inf,
+                         "cabinet/left_wall")]
+    budget = c.law.qp.budget
+    c.law.qp.budget = {False: (1, 1), True: (1, 1)}
+    for k in range(100, 130):
+        out = c.tick(k * 1e-3, q, wall)
+        assert out.held and "QP not solved" in out.reason
+    assert c.trajectory_time() == s0
+    assert c.goal_time() == pytest.approx(g0 + 0.030, abs=1e-9)
+    c.law.qp.budget = budget
+    for k in range(130, 140):
+        out = c.tick(k * 1e-3, q, [])
+        assert not out.held
+    assert c.trajectory_time() == pytest.approx(s0 + 0.010, abs=1e-9)

@@ -25,4 +25,5 @@ uint64 relaxed_ticks        # solved with a soft row in use: the contact model c
                             # hard rows f' >= 0 or f' <= max(f, f_max) (control_qp)
 uint64 retried_ticks        # the first solve did not succeed within its budget; the retry ran
 uint64 infeasible_ticks     # a solve ended PRIMAL_INFEASIBLE (the problem is always feasible)
+uint64 failed_ticks         # the law failed (QP not solved): held at the measured state
 int8 qp_status
