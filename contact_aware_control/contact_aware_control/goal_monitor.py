@@ -15,7 +15,8 @@ outcomes, checked in this order every tick:
   10 ticks of motion along them) can leave the QP ill-conditioned for a few tens of ticks, and
   with 5 a torque-sensing trial (variant 46) ended when 4-5 rigid band contacts appeared at
   once, two of them on one link (proxsuite out of iterations; replayed from the bag, the QP
-  solved again 15 ms later, once the first finite estimates came);
+  solved again 15 ms later, once the first finite estimates came). On a failed tick the
+  trajectory's clock stands (the reference waits for the held arm) and the goal's runs on;
 * ``FAULT``: the controller held for its inputs (no contact information, stale or rejected
   contacts, a stale joint state) for ``hold_timeout`` s in a row. With no publisher of the
   contact estimates, the goal ends so, saying why, instead of waiting for a settle time;
