@@ -12,9 +12,10 @@ trajectory the reference is). The trajectory's clock runs at the rate of the goa
 * it stands still while the core holds for its inputs, so that a trajectory resumes where it
   was held;
 * it stands still on a tick whose control law failed (the QP not solved: the core holds at the
-  measured state), while the goal's clock runs on: the reference waits for the arm it no longer
-  drives, instead of running up to ``max_qp_failures`` ticks ahead of it (50 ms), which the
-  first solved tick would then chase;
+  measured state; or a contact it cannot take, on a link the robot model does not have), while
+  the goal's clock runs on: the reference waits for the arm it no longer drives, instead of
+  running up to ``max_qp_failures`` ticks ahead of it (50 ms), which the first solved tick
+  would then chase;
 * it advances by at most ``MAX_CLOCK_STEP`` (5 ms) from one tick to the next: after a gap in the
   stamps (a stalled process, or a simulator that fell behind real time and stamped its next
   state later than its physics had advanced) the reference goes on from where it was instead
@@ -421,7 +422,8 @@ class ControllerCore:
             return TickOutput(self.q_cmd.copy(), q_ref, res, True, reason, forces, self.clock_rate)
         try:
             terms = self.contact_terms(q, contacts, q_contacts)
-        except ValueError as e:
+        except ValueError as e:  # a contact the law cannot take (an unknown link): held as on a failed law
+            self._s = s_before
             res = QPResult(self.q_cmd.copy(), self.q_cmd.copy(), np.zeros(0), 1, str(e), 0.0)
             return TickOutput(self.q_cmd.copy(), q_ref, res, True, str(e), forces, self.clock_rate)
         keys = [(c.link, c.object) for c in contacts]

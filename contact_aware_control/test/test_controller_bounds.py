@@ -110,3 +110,20 @@ def test_the_trajectory_clock_stands_while_the_law_fails_and_runs_on_when_it_sol
         out = c.tick(k * 1e-3, q, [])
         assert not out.held
     assert c.trajectory_time() == pytest.approx(s0 + 0.010, abs=1e-9)
+
+
+def test_a_contact_on_an_unknown_link_holds_and_the_trajectory_clock_stands():
+    """A contact the robot model cannot place (a link it does not have) is a tick the law cannot
+    take: the core holds, saying why, and the reference waits as on a failed QP."""
+    c = tracking_core()
+    q = ROBOT.home.copy()
+    for k in range(50):
+        c.tick(k * 1e-3, q, [])
+    s0 = c.trajectory_time()
+    ghost = [ContactInput("panda_link99", np.array([0.4, 0.1, 0.5]), np.array([0.0, 1.0, 0.0]), 5.0, math.inf,
+                          "cabinet/left_wall")]
+    for k in range(50, 60):
+        out = c.tick(k * 1e-3, q, ghost)
+        assert out.held and "panda_link99" in out.reason
+        assert np.all(np.isfinite(out.q_cmd))
+    assert c.trajectory_time() == s0
