@@ -556,7 +556,7 @@ def main(argv=None):
               + (f", QP ticks with a soft row in use {t['relaxed_ticks']} in {t['runs_with_relaxed_ticks']} runs, "
                  f"retried {t['retried_ticks']} in {t['runs_with_retried_ticks']}, with a PRIMAL_INFEASIBLE solve "
                  f"{t['infeasible_ticks']} in {t['runs_with_infeasible_ticks']}, failed (held) "
-                 f"{t.get('failed_ticks', 0)} in {t.get('runs_with_failed_ticks', 0)}" if law == "qp" else "")
+                 f"{t['failed_ticks']} in {t['runs_with_failed_ticks']}" if law == "qp" else "")
               + (f", localiser right link {100 * t['localizer_right_link_share']:.0f} % of {t['localizer_truth_samples']} "
                  f"samples, median force error {t['localizer_median_force_error']:.1f} N"
                  if "localizer_right_link_share" in t else ""))

@@ -116,6 +116,12 @@ class TickOutput:
     contact_forces: list = field(default_factory=list)
     clock_rate: float = 1.0  # the trajectory clock's rate this tick: 1, 0 at a force bound, -1 back
 
+    def law_failed(self, hold_reason: str) -> bool:
+        """Whether the core held because its law failed (the QP not solved, or a contact it
+        cannot take), not for the caller's inputs (``hold_reason``, as given to ``tick``): the
+        goal monitor's QP failures and the node's ``failed_ticks``."""
+        return self.held and not hold_reason
+
 
 class ControllerCore:
     def __init__(self, robot: RobotConfig, *, law="qp", rate=1000.0, velocity_scale=1.0,

@@ -193,7 +193,7 @@ class ControllerNode(Node):
         self.relaxed_ticks += out.result.relaxed
         self.retried_ticks += out.result.retried
         self.infeasible_ticks += out.result.infeasible
-        self.failed_ticks += out.held and not hold
+        self.failed_ticks += out.law_failed(hold)
         self.last_q, self.last_t = q, t
         self.mode = (ControllerStatus.MODE_HOLDING if out.held and hold else
                      ControllerStatus.MODE_TRACKING if self.goal is not None else ControllerStatus.MODE_IDLE)

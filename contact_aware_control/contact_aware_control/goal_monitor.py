@@ -114,7 +114,7 @@ class GoalMonitor:
         err = float(np.abs(q - self.q_goal).max())
         self.progress = float(np.clip(1.0 - np.linalg.norm(q - self.q_goal) / self.dist0, 0.0, 1.0))
         self.tracking_error = float(np.linalg.norm(out.q_ref - q))
-        if out.held and not hold_reason:  # the law failed, not the inputs
+        if out.law_failed(hold_reason):
             self.qp_failures += 1
             self.qp_fail_run += 1
         else:
