@@ -182,7 +182,7 @@ class StiffnessEstimator:
     """Keeps one RLS per contact track; call :meth:`update` once per tick."""
 
     def __init__(self, *, interval=10, lam=0.98, p0=1e3, y_noise=1e-4, f_noise=0.05,
-                 match_radius=0.05, regression="compliance", variance="mean"):
+                 match_radius=0.05, regression="force", variance="sample"):
         """``p0``: the compliance form's prior (the force form has its own, ``Stiffness.p0``);
         ``regression``: ``REGRESSIONS``; ``variance``: ``VARIANCES`` (module docstring)."""
         if regression not in REGRESSIONS:

@@ -32,8 +32,9 @@ def feed(est, k_true, steps, speed=2e-4, noise=0.0, rng=None, obj="band"):
     return out
 
 
-def test_rls_converges_to_true_stiffness_with_noise():
-    est = StiffnessEstimator()
+@pytest.mark.parametrize("regression", ["compliance", "force"])
+def test_rls_converges_to_true_stiffness_with_noise(regression):
+    est = StiffnessEstimator(regression=regression)
     out = feed(est, 300.0, 1000, noise=0.02)
     k, var = out[-1][0]
     assert abs(k - 300.0) < 0.05 * 300.0
@@ -41,7 +42,7 @@ def test_rls_converges_to_true_stiffness_with_noise():
 
 
 def test_rls_starts_rigid_and_keeps_rigid_contact_rigid():
-    est = StiffnessEstimator()
+    est = StiffnessEstimator(regression="compliance")
     first = feed(est, 300.0, 5)[0][0]
     assert math.isinf(first[0])  # initial estimate: rigid
     c = Compliance()
@@ -50,15 +51,23 @@ def test_rls_starts_rigid_and_keeps_rigid_contact_rigid():
     assert c.stiffness > 1e6
 
 
-def test_excitation_gate_blocks_updates_without_motion():
-    est = StiffnessEstimator()
+@pytest.mark.parametrize("regression", ["compliance", "force"])
+def test_excitation_gate_blocks_updates_without_motion(regression):
+    """Standing still where the push ended, with force noise only: once the sample interval
+    holds no motion, no sample passes the gate and the estimate stands."""
+    est = StiffnessEstimator(regression=regression)
     feed(est, 300.0, 300)
     c = est.tracks[0].est
-    n = c.updates
-    q = est.last_q
-    for _ in range(200):  # standing still where the push ended, force noise only
-        est.update(q, [("panda_link5", "band", np.zeros(3), 5.0 + 0.01 * np.random.randn())], lambda i: JU)
-    assert est.tracks[0].est is c and c.updates == n
+    q, f_end = est.last_q, 300.0 * 2e-4 * 299
+    stand = lambda: est.update(q, [("panda_link5", "band", np.zeros(3), f_end + 0.01 * np.random.randn())],  # noqa: E731
+                               lambda i: JU)
+    for _ in range(est.interval):  # the interval's last moving samples leave the window
+        stand()
+    n, k = c.updates, c.stiffness
+    for _ in range(200):
+        stand()
+    assert est.tracks[0].est is c and c.updates == n and c.stiffness == k
+    assert abs(k - 300.0) < 0.05 * 300.0
 
 
 def test_reset_when_contact_disappears():
@@ -121,7 +130,8 @@ def test_joint_torque_measurement_recovers_sim_forces():
 
 def _band_push(q1_end, duration, est=None, model=None):
     """Plain impedance push of the band (joint 1 sweep) in the simulator; returns the final
-    joint state, {link: (force, Ju)} and, with an estimator, (t, max force, estimate) per tick."""
+    joint state, {link: (force, Ju)} and, with an estimator, (t, max force, estimate, its
+    variance) per tick."""
     sim = FrankaSim(ROBOT, load_scene(str(SCENES / "band_push.yaml")))
     a = ROBOT.home.copy()
     b = a.copy()
@@ -135,7 +145,7 @@ def _band_push(q1_end, duration, est=None, model=None):
             model.update(sim.q)
             ks = est.update(sim.q, [(c.link, c.object, c.position, c.force) for c in gt],
                             lambda i: model.reduced_jacobian(gt[i].link, gt[i].position, gt[i].normal))
-            log.append((sim.time, max((c.force for c in gt), default=0.0), ks[0][0] if ks else math.nan))
+            log.append((sim.time, max((c.force for c in gt), default=0.0), *(ks[0] if ks else (math.nan, math.nan))))
     assert not sim.unstable
     model = model or RobotModel(ROBOT)
     model.update(sim.q)
@@ -143,13 +153,19 @@ def _band_push(q1_end, duration, est=None, model=None):
                    for c in sim.contacts()}, log
 
 
-def test_band_estimate_matches_simulated_normal_stiffness_after_half_a_second():
+@pytest.mark.parametrize("regression", ["compliance", "force"])
+def test_band_estimate_matches_simulated_normal_stiffness_after_half_a_second(regression):
+    """Half a second into a band push, against the simulator's normal stiffness at that depth:
+    the compliance form within 20 %; the force form (the default), which trails the band as it
+    tightens, within a factor 2, with the truth inside K +- 2 sd of its sample variance, so
+    below the stiff end that the QP takes."""
     speed = 0.25  # rad/s of joint 1
     model = RobotModel(ROBOT)
-    est = StiffnessEstimator()
+    est = StiffnessEstimator(regression=regression)
     _, _, log = _band_push(0.75, 0.75 / speed, est, model)
-    t0 = next(t for t, f, _ in log if f > 1.0)            # sustained contact begins
-    k_est = next(k for t, _, k in log if t >= t0 + 0.5)
+    t0 = next(t for t, f, _, _ in log if f > 1.0)          # sustained contact begins
+    k_est, var = next((k, v) for t, _, k, v in log if t >= t0 + 0.5)
+    sd = math.sqrt(var)
     # the simulator's effective normal stiffness at that depth, from two settled pushes
     q1 = speed * (t0 + 0.5)
     qa, ca, _ = _band_push(q1, q1 / speed)
@@ -158,7 +174,11 @@ def test_band_estimate_matches_simulated_normal_stiffness_after_half_a_second():
     (fa, ja), (fb, _) = ca[link], cb[link]
     k_sim = -(fb - fa) / float(ja @ (qb - qa))
     assert k_sim > 0
-    assert abs(k_est - k_sim) < 0.2 * k_sim, (k_est, k_sim)
+    if regression == "compliance":
+        assert abs(k_est - k_sim) < 0.2 * k_sim, (k_est, k_sim)
+    else:
+        assert 0.5 * k_sim < k_est < 2.0 * k_sim, (k_est, k_sim)
+        assert k_est - 2 * sd <= k_sim <= k_est + 2 * sd, (k_est, sd, k_sim)
 
 
 def test_stiff_end():
@@ -199,7 +219,7 @@ def test_the_force_form_follows_the_stiffness_where_unexplained_force_changes_ma
     form's regressor (and its gates select samples by that noise): it runs about twice too stiff
     here, while the force form, whose regressor is the motion, stays on the truth."""
     k_true = lambda t: 300.0  # noqa: E731
-    comp = _in_and_out(StiffnessEstimator(), k_true, _unexplained)
+    comp = _in_and_out(StiffnessEstimator(regression="compliance"), k_true, _unexplained)
     force = _in_and_out(StiffnessEstimator(regression="force"), k_true, _unexplained)
     assert np.median(comp[:, 1] / comp[:, 0]) > 1.5
     assert 0.9 < np.median(force[:, 1] / force[:, 0]) < 1.1

@@ -51,14 +51,14 @@ stiffness_estimator:
       gt<>: [0.0]
   regression:
     type: string
-    default_value: compliance
+    default_value: force
     description: "compliance: RLS on Ju dq = c (-df), K = 1/c (starts rigid); force: RLS on -df = K Ju dq (stiffness_estimation)"
     read_only: true
     validation:
       one_of<>: [[compliance, force]]
   variance:
     type: string
-    default_value: mean
+    default_value: sample
     description: "mean: the variance of the window's estimate; sample: the spread of one sample about it (the mean's times the samples averaged)"
     read_only: true
     validation:
