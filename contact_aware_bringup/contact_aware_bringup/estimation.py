@@ -26,8 +26,8 @@ stiffness fitted over the centred window of the size (from ``ORACLE_WINDOWS``) t
 *for that sample in hindsight*. No causal estimator can do better than this from the same data
 with a window of those sizes; it shows how much of the truth's variation the data can follow.
 
-``--regression force`` and ``--variance sample`` replay the estimator with those options
-(``stiffness_estimation``; the defaults are the node's, ``compliance`` and ``mean``).
+``--regression`` and ``--variance`` replay the estimator with those options
+(``stiffness_estimation``; the defaults are the node's, ``force`` and ``sample``).
 
 ``--online`` judges instead the estimates the node published during the run (closed loop), and
 adds ``time_at_bound``: the share of the execution's ticks with a force at >= 0.9 f_max.
@@ -246,16 +246,18 @@ def main(argv=None):
     ap.add_argument("--oracle", action="store_true")
     ap.add_argument("--online", action="store_true",
                     help="judge the estimates recorded in the bags instead of replaying the estimator")
-    ap.add_argument("--regression", default="compliance", choices=REGRESSIONS,
-                    help="the replayed estimator's regression (stiffness_estimation)")
-    ap.add_argument("--variance", default="mean", choices=VARIANCES,
-                    help="the replayed estimator's variance: of the window's mean, or of one sample")
+    ap.add_argument("--regression", default=None, choices=REGRESSIONS,
+                    help="the replayed estimator's regression (stiffness_estimation); default: the node's")
+    ap.add_argument("--variance", default=None, choices=VARIANCES,
+                    help="the replayed estimator's variance: of the window's mean, or of one sample; "
+                         "default: the node's")
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
-    if a.online and (a.regression, a.variance) != ("compliance", "mean"):
+    if a.online and (a.regression or a.variance):
         ap.error("--regression and --variance set the replayed estimator; --online judges the recorded one")
     robot = load_robot(a.robot)
-    make = lambda: StiffnessEstimator(regression=a.regression, variance=a.variance)  # noqa: E731
+    options = {name: value for name, value in (("regression", a.regression), ("variance", a.variance)) if value}
+    make = lambda: StiffnessEstimator(**options)  # noqa: E731
     results = []
     for run in a.runs:
         bag = Path(run)

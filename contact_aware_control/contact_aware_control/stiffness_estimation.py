@@ -1,14 +1,14 @@
 """Online contact-stiffness identification (Li, Zamora, Zheng, Coros, "Embracing Safe Contacts with Contact-aware Planning and Control"), ROS-free.
 
-Per contact, recursive least squares on the compliance form of the linear contact model
+Per contact, recursive least squares with a forgetting factor ``lam`` on the paper's linear
+contact model
 
-    f(k+1) - f(k) = -Kc Ju dq     <=>     y = c * phi,   y = Ju dq,  phi = -(f(k+1) - f(k)),
+    f(k+1) - f(k) = -Kc Ju dq     <=>     phi = Kc y,   y = Ju dq,  phi = -(f(k+1) - f(k)),
 
-estimating the compliance ``c = 1/Kc`` (start ``c = 0``: rigid, the paper's initial estimate
-``Kc = +inf``), with a forgetting factor ``lam``, an excitation gate (no update while
-``|Ju dq|`` is below the displacement noise), a variance output and a reset whenever a contact
-appears or disappears. Samples are taken over ``interval`` ticks so that the increments rise
-above sensor noise.
+with an excitation gate (no update while ``|Ju dq|`` is below the displacement noise), a
+variance output, a rigid start (the paper's initial estimate ``Kc = +inf``) and a reset whenever
+a contact appears or disappears. Samples are taken over ``interval`` ticks so that the increments
+rise above sensor noise.
 
 Contacts are associated across ticks by link (and object, when both name one) and proximity.
 Contacts with the same named object (one band touching several links) share one estimate: the
@@ -17,28 +17,34 @@ so per-contact regressions on them are confounded (each link's force also change
 other links' motion). The shared estimate is reset when the object's last contact disappears;
 contacts with an unknown object (empty name) have their own estimate, reset with the contact.
 
-Two options (``StiffnessEstimator(regression=..., variance=...)``, the estimator node's
-parameters of the same names), measured by replay in the README ("Stiffness estimation"):
+Two choices (``StiffnessEstimator(regression=..., variance=...)``, the estimator node's
+parameters of the same names), measured by replay and in the trials in the README ("Stiffness
+estimation"):
 
-* ``regression="force"`` fits the force form ``phi = K y`` instead (:class:`Stiffness`), with
-  the excitation gate on its regressor ``|y|`` alone. Force changes that the contact's own
-  motion does not explain (the band's other contacts, its sliding, friction) are noise in
-  ``phi``: the force form averages them out, while the compliance form, whose regressor then
-  carries them, is biased stiff (its ``K = sum phi^2 / sum y phi`` is the force form's
-  ``sum y phi / sum y^2`` divided by the squared correlation of y and phi), and its gates on
-  ``|phi|`` and on the sign of ``y phi`` keep the samples whose noise adds to the force change,
-  a selection that biases it stiffer still.
-* ``variance="sample"`` reports the spread of one sample about the estimate, the variance of the
-  mean times the number of samples it averages, ``N = min(updates, 1 / (1 - lam))``, instead of
-  the variance of the window's mean: the true stiffness changes within the window (the wrap
-  geometry), so the interval that should hold it is that of one sample.
+* ``regression``: ``"force"`` (the default, :class:`Stiffness`) fits the force form
+  ``phi = K y``, gated on its regressor ``|y|`` alone; ``"compliance"`` (:class:`Compliance`)
+  fits ``y = c phi`` for ``c = 1/Kc``, the form in which the paper writes its RLS. Force changes
+  that the contact's own motion does not explain (the band's other contacts, its sliding,
+  friction) are noise in ``phi``: the force form averages them out, while the compliance form,
+  whose regressor then carries them, is biased stiff (its ``K = sum phi^2 / sum y phi`` is the
+  force form's ``sum y phi / sum y^2`` divided by the squared correlation of y and phi), and its
+  gates on ``|phi|`` and on the sign of ``y phi`` keep the samples whose noise adds to the force
+  change, a selection that biases it stiffer still.
+* ``variance``: ``"sample"`` (the default) reports the spread of one sample about the estimate,
+  the variance of the mean times the number of samples it averages, ``N = min(updates,
+  1 / (1 - lam))``; ``"mean"`` the variance of the window's mean. The true stiffness changes
+  within the window (the wrap geometry), so the interval that should hold it is that of one
+  sample. The unbiased force form trails a band that tightens, so the force bound relies on this
+  interval: the QP takes the stiff end ``K + z sd(K)`` (:func:`stiff_end`).
 
 A scalar Kalman filter on the force-form model (``phi = K y``: no windup through a relative
 random walk, a physical range, a reset per link, a variance from the noise model) was built and
 measured as a replacement (git history, commit 8b04713): its interval covered the truth 80 % of
-the time against 19 % here, but its estimate trailed below the truth while a band tightened, and
-the band push then peaked at 9.3 N against 1.1 x 8 N (``test_closed_loop_core``, the DDS test),
-where this estimator, biased stiff, stays inside. README, "Stiffness estimation".
+the time against 19 % for the compliance form with the mean's variance, but its estimate
+trailed below the truth while a band tightened, and the band push then peaked at 9.3 N against
+1.1 x 8 N (``test_closed_loop_core``, the DDS test), where this RLS stays inside in either form
+(the compliance form by its stiff bias, the force form by the stiff end of its interval).
+README, "Stiffness estimation".
 """
 from __future__ import annotations
 
@@ -61,7 +67,7 @@ def _averaged(lam: float, updates: int, variance: str) -> float:
 
 @dataclass
 class Compliance:
-    """Scalar RLS on y = c phi with forgetting."""
+    """Scalar RLS on y = c phi with forgetting (``regression="compliance"``, the paper's form)."""
 
     lam: float = 0.98
     p0: float = 1e3              # prior inverse information of c (1/N^2): data dominate after a few samples
