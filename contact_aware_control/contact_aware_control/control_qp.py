@@ -73,6 +73,7 @@ _WARM = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 _COLD = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
 NO_ROW = 1e20  # the bound of an unused impact-bound row
 RELAXED_FORCE = 1e-6  # N: a soft row's violation above this marks the tick relaxed
+RETRY_IMPACT_TOLERANCE = 1e-3  # m/s: how far the retry's predicted approach may pass an impact row
 
 
 @dataclass
@@ -334,7 +335,8 @@ class ContactAwareQP:
         """``w_violation``: the price per newton of the soft rows e (force above the cap) and t
         (a predicted pull). ``max_iter`` and ``max_iter_in`` bound proxsuite's outer and inner
         iterations of the first solve, ``retry_max_iter`` and ``retry_max_iter_in`` those of the
-        retry (cold, without the impact rows) after a first solve that did not succeed, and so
+        retry (cold, without the impact rows; its command is kept only where its predicted
+        approach keeps them, else the arm holds) after a first solve that did not succeed, and so
         the tick's time. With proxsuite's defaults (1000 / 1500) an input
         inconsistent with the model (a phantom contact whose force does not answer the arm's
         motion) took up to 1269 iterations and seconds. Measured on the closed-loop scenes of
@@ -479,7 +481,8 @@ class ContactAwareQP:
         iters, infeasible = 0, False
         # The problem is always feasible (every row but the command box has a slack); a first
         # solve that does not succeed within its budget is retried cold with a larger budget and
-        # without the impact rows rather than holding the arm.
+        # without the impact rows rather than holding the arm, and the retry's command is kept
+        # only if its predicted approach keeps the impact rows.
         for retry in (False, True):
             if retry:
                 P, qp = self._solver(shape, fresh=True)  # a failed solver's state is not reused
@@ -504,8 +507,17 @@ class ContactAwareQP:
             self._warm[shape] = False
             if not m and impact is None:
                 break
+        if solved and retry and impact is not None and (
+                impact[0] @ x[P.ia] - impact[1] > RETRY_IMPACT_TOLERANCE).any():
+            # The retry has no impact rows; its command is taken only where it keeps them.
+            # Otherwise the arm holds: in the demo's seed 7 (ed2c99a) the first solve failed on
+            # most ticks of 80 ms while the hand came down at 0.3 m/s onto the bay floor, which
+            # it hit at 155 N against f_max 15 N, each tick's command from the retry.
+            solved, msg = False, "the retry without the impact rows breaks the impact bound"
+        elif not solved:
+            msg = f"QP not solved ({info.status.name})"
         if not solved:
-            res = self.hold(q_cmd, f"QP not solved ({info.status.name})", t0, iters)
+            res = self.hold(q_cmd, msg, t0, iters)
             res.retried, res.infeasible = retry, infeasible
             return res
         self._warm[shape] = True

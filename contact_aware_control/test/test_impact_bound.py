@@ -82,6 +82,27 @@ def test_the_qp_keeps_the_predicted_approach_under_the_rows():
     assert np.linalg.norm(bounded.q_cmd - q_ref) > np.linalg.norm(free.q_cmd - q_ref)
 
 
+def test_the_retry_without_the_impact_rows_is_taken_only_where_it_keeps_them():
+    """The first solve cut at one iteration, so every tick goes to the retry, which has no
+    impact rows: a reference that pulls the hand down onto the bay floor gets a hold (the
+    retry's command would pass the rows, as the unbounded solve shows), and the same reference
+    lifting the hand gets the retry's command."""
+    q, ib, m = _hand_above_floor()
+    G, h = ib.rows(F)
+    J = m.point_jacobian("panda_hand", m.frame_pose("panda_hand").translation)
+    down = np.linalg.pinv(J) @ np.array([0.0, 0.0, -0.05])
+    qp = ContactAwareQP(ROBOT.stiffness, ROBOT.q_min, ROBOT.q_max, ROBOT.dq_max / 1000)
+    qp.budget = {False: (1, 1), True: (50, 20)}
+    into, away = qp.solve(q, q, q + down, [], F, impact=(G, h, ib.Z)), qp.solve(q, q, q - down, [], F, impact=(G, h, ib.Z))
+    free = ContactAwareQP(ROBOT.stiffness, ROBOT.q_min, ROBOT.q_max, ROBOT.dq_max / 1000).solve(q, q, q + down, [], F)
+    assert into.retried and into.status == 1 and "impact bound" in into.message
+    assert np.array_equal(into.q_cmd, q)                     # the last command: the arm holds
+    assert away.retried and away.status == 0 and np.linalg.norm(away.q_cmd - q) > 1e-4
+    assert free.status == 0 and np.linalg.norm(free.q_cmd - q) > 1e-4
+    used = h < NO_ROW
+    assert (G[used] @ (free.q_pred - q) > h[used] + 1e-3).any()  # what the hold kept out
+
+
 def test_bad_options_are_refused():
     m = RobotModel(ROBOT)
     for kw in ({"impact_distance": (-0.01, 0, 0)}, {"impact_impedance": 0.0}, {"brake_time": float("nan")},
