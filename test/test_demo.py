@@ -91,13 +91,16 @@ def test_demo_bag_and_report_exist_and_match_the_summary(demo_run):
     assert decoded["/contact_aware_controller/execute_trajectory/_action/feedback"][-1].feedback.progress > 0.9
     assert s["bag_messages"] == sum(v["count"] for v in counts.values())
     # the summary's figures, recomputed from the bag independently of the report
-    peak, last_pose, planned = 0.0, None, None
+    peak, last_pose, planned, first_feedback = 0.0, None, None, None
     for m in bag.messages(run_dir, topics={"/sim/contacts", "/franka_robot_state_broadcaster/current_pose",
-                                           "/contact_aware_planner/planned_trajectory"}):
+                                           "/contact_aware_planner/planned_trajectory",
+                                           "/contact_aware_planner/plan_reach/_action/feedback"}):
         if m.topic == "/sim/contacts":
             peak = max([peak] + [c.force for c in m.message.contacts])
         elif m.topic == "/contact_aware_planner/planned_trajectory":
             planned = m.message
+        elif m.topic == "/contact_aware_planner/plan_reach/_action/feedback":
+            first_feedback = m.log_time if first_feedback is None else first_feedback
         else:
             p = m.message.pose.position
             last_pose = np.array([p.x, p.y, p.z])
@@ -106,6 +109,10 @@ def test_demo_bag_and_report_exist_and_match_the_summary(demo_run):
     goal = load_scene(s["scene"]).goal.position
     assert abs(np.linalg.norm(last_pose - goal) - s["final_error"]) < 0.002
     assert len(planned.points) == s["plan"]["points"]
+    # the planner keeps no clock: its trajectory has the stamp of the state it starts from, read
+    # before its first feedback (the recorder's log times are the simulator's time)
+    stamp_ns = planned.header.stamp.sec * 10**9 + planned.header.stamp.nanosec
+    assert 0 < stamp_ns <= first_feedback, (stamp_ns, first_feedback)
     rep = run_dir / "report"
     for name in ("forces.png", "tracking.png", "stiffness.png", "bands.png", "joints.png", "report.txt"):
         assert (rep / name).is_file() and (rep / name).stat().st_size > 200, name

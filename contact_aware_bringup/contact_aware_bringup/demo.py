@@ -231,7 +231,7 @@ def start_processes(a, scene, run_dir):
     procs = [NodeProcess("contact_aware_bringup.record",
                          {"output": str(run_dir), "use_sim_time": sim_time},
                          name="recorder", log_path=run_dir / "recorder.log")]
-    pp = {"use_sim_time": sim_time}
+    pp = {}  # the planner needs no clock (its trajectory has the start state's stamp)
     impact_distance = (None if a.impact_distance is None else
                        [a.impact_distance, a.impact_distance, 0.01 if a.impact_distance else 0.0])
     for name, value in (("scene", a.scene_option), ("collision_margin", a.collision_margin),

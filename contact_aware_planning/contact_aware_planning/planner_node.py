@@ -6,6 +6,13 @@ publishes feedback while planning, honours cancel, and answers with a time-param
 trajectory or a clear error code. /contact_aware_planner/markers shows the band model along the
 planned path and the end-effector path; /contact_aware_planner/planned_trajectory (latched)
 repeats the last successful plan's trajectory for recorders and viewers.
+
+The planner keeps no clock of its own: the trajectory is stamped with the start state's stamp
+(the joint state it plans from), which is the simulator's time in lockstep and the robot's in
+realtime. So it needs no ``use_sim_time`` and the launchers start it without: with it, rclpy's
+time source subscribes to /clock, which the lockstep simulator publishes at every step (up to
+1 kHz), and the multi-threaded executor woke for each message and rebuilt its wait set, taking a
+fifth to a third of a core from the planning thread while it planned (README "Benchmarks").
 """
 from __future__ import annotations
 
@@ -70,7 +77,8 @@ class PlannerNode(Node):
         self.get_logger().info(f"contact-aware planner for {self.robot.name} in scene '{self.scene.name}'")
 
     def _start_state(self):
-        """The current joint state, taken when a goal arrives, by ``wait_for_message`` on a
+        """The current joint positions and the stamp of their message, taken when a goal
+        arrives (None, None if none came within ``state_wait``), by ``wait_for_message`` on a
         private node that no executor spins. A permanent 1 kHz subscription on this node kept
         the idle planner at a whole core; a per-goal one, destroyed while another thread of
         the multi-threaded executor built its wait set, crashed the executor."""
@@ -81,8 +89,8 @@ class PlannerNode(Node):
                                            qos_profile=ri.STATE_SUB_QOS, time_to_wait=left)
                 q = ri.joint_positions(msg, self.robot.joint_names) if ok else None
                 if q is not None:
-                    return q
-        return None
+                    return q, msg.header.stamp
+        return None, None
 
     def destroy_node(self):
         self._state_reader.destroy_node()
@@ -94,7 +102,7 @@ class PlannerNode(Node):
         if len(g.joint_goal) == 0 and frame not in ("", self.robot.base_frame, "world"):
             handle.abort()
             return R(error_code=R.INVALID_GOAL, message=f"unknown frame '{frame}' (plan in {self.robot.base_frame})")
-        q_start = self._start_state()
+        q_start, start_stamp = self._start_state()
         if q_start is None:
             handle.abort()
             return R(error_code=R.INVALID_GOAL, message="no joint state received: the start state is unknown")
@@ -125,7 +133,7 @@ class PlannerNode(Node):
                 jt.points.append(JointTrajectoryPoint(positions=q.tolist(), velocities=v.tolist(),
                                                       time_from_start=Duration(sec=sec, nanosec=int((t - sec) * 1e9))))
             out.trajectory = jt
-            jt.header.stamp = self.get_clock().now().to_msg()
+            jt.header.stamp = start_stamp  # the state it starts from: no clock of the planner's
             self.pub_trajectory.publish(jt)
             self._publish_markers(res)
             handle.succeed()
