@@ -29,6 +29,10 @@ with a window of those sizes; it shows how much of the truth's variation the dat
 ``--regression`` and ``--variance`` replay the estimator with those options
 (``stiffness_estimation``; the defaults are the node's, ``force`` and ``sample``).
 
+``--contacts measured`` feeds the replayed estimator the contacts the run's controller was fed
+(``/contacts/measured``; with torque sensing, the localiser's) instead of the ground truth, and
+judges each against the truth contact on the same link and object.
+
 ``--online`` judges instead the estimates the node published during the run (closed loop), and
 adds ``time_at_bound``: the share of the execution's ticks with a force at >= 0.9 f_max.
 """
@@ -55,24 +59,55 @@ ORACLE_WINDOWS = (20, 50, 100, 200, 500)  # ticks
 RIGID_FACTOR = 10.0
 
 
-def recorded_ticks(bag):
-    """[(t, q, contacts)] with contacts [(link, object, point, normal, force, true_k)], one per
-    ground-truth message, paired with the joint state of the same stamp."""
-    states, contacts = {}, []
-    for m in messages(bag, topics={ri.JOINT_STATES, ri.SIM_CONTACTS}):
-        stamp = ri.seconds_from_stamp(m.message.header.stamp)
+def _contacts(msg):
+    return [(c.link, c.object, np.array([c.position.x, c.position.y, c.position.z]),
+             np.array([c.normal.x, c.normal.y, c.normal.z]), float(c.force), float(c.stiffness))
+            for c in msg.contacts]
+
+
+def _truth_of(c, truth):
+    """The truth contact paired with the measured contact ``c``: the nearest one (in position)
+    on the same link and object; None if there is none (the localiser named the wrong link or
+    object, or a contact that is not there)."""
+    same = [t for t in truth if t[0] == c[0] and t[1] == c[1]]
+    return min(same, key=lambda t: float(np.linalg.norm(t[2] - c[2]))) if same else None
+
+
+def recorded_ticks(bag, contacts="truth"):
+    """[(t, q, contacts)] with contacts [(link, object, point, normal, force, true_k, true_force)],
+    one per contact message, paired with the joint state of the same stamp; ``force`` is what
+    the estimator is fed, ``true_force`` what the sample is judged by.
+
+    ``contacts="truth"``: the estimator is fed the ground truth (``/sim/contacts``).
+    ``contacts="measured"``: it is fed what the controller was fed in the run
+    (``/contacts/measured``: the localiser's contacts with torque sensing); each measured
+    contact keeps its measured force and carries the stiffness and force of its paired truth
+    contact (:func:`_truth_of` at the same stamp), or nan and 0 where it has none, so
+    the judged samples (truth force >= ``--min-force``) are those of contacts that are there,
+    on the link the localiser named."""
+    topics = {ri.JOINT_STATES, ri.SIM_CONTACTS} | ({ri.CONTACTS_MEASURED} if contacts == "measured" else set())
+    states, truth, measured = {}, {}, {}
+    for m in messages(bag, topics=topics):
+        key = round(ri.seconds_from_stamp(m.message.header.stamp) * 1e6)
         if m.topic == ri.JOINT_STATES:
-            states[round(stamp * 1e6)] = np.array(m.message.position, float)
+            states[key] = np.array(m.message.position, float)
+        elif m.topic == ri.SIM_CONTACTS:
+            truth[key] = _contacts(m.message)
         else:
-            cs = [(c.link, c.object, np.array([c.position.x, c.position.y, c.position.z]),
-                   np.array([c.normal.x, c.normal.y, c.normal.z]), float(c.force), float(c.stiffness))
-                  for c in m.message.contacts]
-            contacts.append((stamp, cs))
+            measured[key] = _contacts(m.message)
     out = []
-    for stamp, cs in contacts:
-        q = states.get(round(stamp * 1e6))
-        if q is not None:
-            out.append((stamp, q, cs))
+    for key in sorted(truth if contacts == "truth" else measured):
+        q = states.get(key)
+        if q is None:
+            continue
+        if contacts == "truth":
+            cs = [c + (c[4],) for c in truth[key]]
+        else:
+            cs = []
+            for c in measured[key]:
+                t = _truth_of(c, truth.get(key, []))
+                cs.append(c[:5] + ((t[5], t[4]) if t is not None else (math.nan, 0.0)))
+        out.append((key * 1e-6, q, cs))
     return out
 
 
@@ -84,12 +119,12 @@ def replay(ticks, robot, make_estimator=StiffnessEstimator):
     series = defaultdict(lambda: defaultdict(list))
     for t, q, cs in ticks:
         model.update(q)
-        Ju = [model.reduced_jacobian(link, p, n) for link, _, p, n, _, _ in cs]
-        ks = est.update(q, [(link, obj, p, f) for link, obj, p, _, f, _ in cs], lambda i: Ju[i])
-        for (link, obj, p, n, f, k_true), (k, var), J in zip(cs, ks, Ju):
+        Ju = [model.reduced_jacobian(link, p, n) for link, _, p, n, *_ in cs]
+        ks = est.update(q, [(link, obj, p, f) for link, obj, p, _, f, *_ in cs], lambda i: Ju[i])
+        for (link, obj, p, n, f, k_true, f_true), (k, var), J in zip(cs, ks, Ju):
             s = series[f"{link}/{obj}"]
             s["t"].append(t)
-            s["force"].append(f)
+            s["force"].append(f_true)
             s["truth"].append(k_true)
             s["estimate"].append(k)
             s["variance"].append(var)
@@ -251,10 +286,14 @@ def main(argv=None):
     ap.add_argument("--variance", default=None, choices=VARIANCES,
                     help="the replayed estimator's variance: of the window's mean, or of one sample; "
                          "default: the node's")
+    ap.add_argument("--contacts", default="truth", choices=("truth", "measured"),
+                    help="what the replayed estimator is fed: the ground truth (/sim/contacts), or the "
+                         "contacts the run's controller was fed (/contacts/measured, judged against "
+                         "the truth on the same link and object)")
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
-    if a.online and (a.regression or a.variance):
-        ap.error("--regression and --variance set the replayed estimator; --online judges the recorded one")
+    if a.online and (a.regression or a.variance or a.contacts != "truth"):
+        ap.error("--regression, --variance and --contacts set the replayed estimator; --online judges the recorded one")
     robot = load_robot(a.robot)
     options = {name: value for name, value in (("regression", a.regression), ("variance", a.variance)) if value}
     make = lambda: StiffnessEstimator(**options)  # noqa: E731
@@ -267,7 +306,7 @@ def main(argv=None):
         if a.online:
             f = online_figures(bag, a.min_force)
         else:
-            f = figures(replay(recorded_ticks(bag), robot, make), a.min_force, a.oracle)
+            f = figures(replay(recorded_ticks(bag, a.contacts), robot, make), a.min_force, a.oracle)
         f["run"] = str(run)
         results.append(f)
         line = " ".join(f"{k} {f[k]:.3g}" for k in ("band_samples", "within2", "median_ratio", "coverage",
