@@ -269,6 +269,22 @@ def test_demo_with_torque_sensing_has_no_ground_truth_in_the_loop(torque_run):
     assert (rc == 0) == s["success"]
 
 
+def test_the_estimation_replay_feeds_the_measured_contacts_only_of_a_run_that_has_them(demo_run, torque_run):
+    """``estimation --contacts measured`` replays what the run's controller was fed: the
+    localiser's contacts of a torque run, each paired with the truth on its link and object;
+    a skin run has no /contacts/measured (its estimator reads /sim/contacts), a clear error."""
+    from contact_aware_bringup.estimation import recorded_ticks
+
+    with pytest.raises(ValueError, match="/contacts/measured"):
+        recorded_ticks(demo_run[2], "measured")
+    ticks = recorded_ticks(torque_run[2], "measured")
+    assert ticks
+    contacts = [c for _, _, cs in ticks for c in cs]
+    paired = [c for c in contacts if not np.isnan(c[5])]  # the truth's stiffness (inf: rigid)
+    assert any(c[6] > 0.5 for c in paired)  # a paired contact carries the truth's force
+    assert all(c[6] == 0.0 for c in contacts if np.isnan(c[5]))  # an unpaired one is not judged
+
+
 @pytest.mark.xfail(strict=False, reason="known weakness (README, torque-only sensing): an impact or a band "
                    "sliding onto another link is seen late or on the wrong link; runs peaked at 20-90 N")
 def test_demo_with_torque_sensing_keeps_the_forces_bounded(torque_run):

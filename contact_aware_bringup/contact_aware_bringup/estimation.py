@@ -95,6 +95,9 @@ def recorded_ticks(bag, contacts="truth"):
             truth[key] = _contacts(m.message)
         else:
             measured[key] = _contacts(m.message)
+    if contacts == "measured" and not measured:
+        raise ValueError(f"{bag}: no {ri.CONTACTS_MEASURED} in the bag (with sensing skin the estimator is fed "
+                         f"{ri.SIM_CONTACTS} by a remap, so nothing is published there: replay it with --contacts truth)")
     out = []
     for key in sorted(truth if contacts == "truth" else measured):
         q = states.get(key)
@@ -306,7 +309,12 @@ def main(argv=None):
         if a.online:
             f = online_figures(bag, a.min_force)
         else:
-            f = figures(replay(recorded_ticks(bag, a.contacts), robot, make), a.min_force, a.oracle)
+            try:
+                ticks = recorded_ticks(bag, a.contacts)
+            except ValueError as e:
+                print(e, file=sys.stderr)
+                continue
+            f = figures(replay(ticks, robot, make), a.min_force, a.oracle)
         f["run"] = str(run)
         results.append(f)
         line = " ".join(f"{k} {f[k]:.3g}" for k in ("band_samples", "within2", "median_ratio", "coverage",
