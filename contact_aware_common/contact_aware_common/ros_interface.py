@@ -102,7 +102,7 @@ def joint_positions(msg, joint_names) -> np.ndarray | None:
     return q if np.all(np.isfinite(q)) else None
 
 
-def run_node(make_node, name, *, spin=None, on_exit=None, args=None, own_thread=False) -> int:
+def run_node(make_node, name, *, spin=None, on_exit=None, args=None, own_thread=False, wait_loop=False) -> int:
     """The ``main`` of every node: init, build the node (a configuration error is printed and
     exits with 2, nothing started; Ctrl-C while building exits with 0), spin until Ctrl-C or
     shutdown, clean up. ``spin(node)``
@@ -120,21 +120,25 @@ def run_node(make_node, name, *, spin=None, on_exit=None, args=None, own_thread=
     fault at shutdown once). With ``own_thread`` rclpy installs no signal handler: SIGINT and
     SIGTERM raise ``KeyboardInterrupt`` in the main thread, and the context goes down only after
     ``on_exit`` and the node's destruction. ``spin`` must then wake up by itself (a timeout),
-    since no signal wakes rclpy's wait."""
+    since no signal wakes rclpy's wait.
+
+    ``wait_loop``: without ``spin``, the executor is driven by
+    :func:`wait_loop.spin_subscriptions` (the 1 kHz nodes: their subscriptions from one wait set,
+    the rest between them) instead of ``executor.spin()``."""
     return run_nodes([make_node], name, spin=None if spin is None else (lambda nodes: spin(nodes[0])),
                      on_exit=None if on_exit is None else (lambda nodes: on_exit(nodes[0])), args=args,
-                     own_thread=own_thread)
+                     own_thread=own_thread, wait_loop=wait_loop)
 
 
 def _raise_keyboard_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def run_nodes(makers, name, *, spin=None, on_exit=None, args=None, own_thread=False) -> int:
+def run_nodes(makers, name, *, spin=None, on_exit=None, args=None, own_thread=False, wait_loop=False) -> int:
     """:func:`run_node` for several nodes in one process (a component container): they are
     built in order (a configuration error in any of them destroys those already built and exits
-    with 2), then spun by one single-threaded executor, or by ``spin(nodes)``. ``on_exit(nodes)``
-    and ``own_thread`` as in :func:`run_node`."""
+    with 2), then spun by one single-threaded executor, or by ``spin(nodes)``. ``on_exit(nodes)``,
+    ``own_thread`` and ``wait_loop`` as in :func:`run_node`."""
     import gc
     import signal
     import sys
@@ -176,7 +180,11 @@ def run_nodes(makers, name, *, spin=None, on_exit=None, args=None, own_thread=Fa
             executor = SingleThreadedExecutor()
             for n in nodes:
                 executor.add_node(n)
-            executor.spin()
+            if wait_loop:
+                from .wait_loop import spin_subscriptions
+                spin_subscriptions(nodes, executor)
+            else:
+                executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

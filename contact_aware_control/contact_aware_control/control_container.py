@@ -31,7 +31,7 @@ from .estimator_node import EstimatorNode  # noqa: E402
 
 def main(args=None):
     return ri.run_nodes([EstimatorNode, ControllerNode], "control_container",
-                        on_exit=lambda nodes: _report(nodes[-1]), args=args)
+                        on_exit=lambda nodes: _report(nodes[-1]), args=args, wait_loop=True)
 
 
 if __name__ == "__main__":

@@ -311,7 +311,7 @@ def _report(node):
 
 
 def main(args=None):
-    return ri.run_node(ControllerNode, "contact_aware_controller", on_exit=_report, args=args)
+    return ri.run_node(ControllerNode, "contact_aware_controller", on_exit=_report, args=args, wait_loop=True)
 
 if __name__ == "__main__":
     sys.exit(main())

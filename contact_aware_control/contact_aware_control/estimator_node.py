@@ -94,7 +94,7 @@ class EstimatorNode(Node):
 
 
 def main(args=None):
-    return ri.run_node(EstimatorNode, "stiffness_estimator", args=args)
+    return ri.run_node(EstimatorNode, "stiffness_estimator", args=args, wait_loop=True)
 
 if __name__ == "__main__":
     sys.exit(main())

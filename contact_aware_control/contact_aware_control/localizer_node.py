@@ -219,7 +219,7 @@ def _on_exit(node):
 
 
 def main(args=None):
-    return ri.run_node(LocalizerNode, "contact_localizer", on_exit=_on_exit, args=args)
+    return ri.run_node(LocalizerNode, "contact_localizer", on_exit=_on_exit, args=args, wait_loop=True)
 
 
 if __name__ == "__main__":

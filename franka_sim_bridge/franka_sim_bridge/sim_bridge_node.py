@@ -78,6 +78,7 @@ from contact_aware_msgs.msg import BandArray, Contact, ContactArray  # noqa: E40
 from contact_aware_common import ros_interface as ri  # noqa: E402
 from contact_aware_common import parameters  # noqa: E402
 from contact_aware_common.config import ConfigError, load_robot, load_scene  # noqa: E402
+from contact_aware_common.wait_loop import spin_subscriptions  # noqa: E402
 from .simulator import CommandError, FrankaSim  # noqa: E402
 
 SCHEMA = Path(__file__).resolve().parent / "params" / "sim_bridge.yaml"
@@ -356,10 +357,10 @@ class SimBridgeNode(Node):
         while not self._done():
             next_t += dt
             now = time.perf_counter()
-            if next_t - now > 3e-4:
-                time.sleep(next_t - now - 3e-4)
+            if next_t - now > SPIN_WINDOW:
+                time.sleep(next_t - now - SPIN_WINDOW)
             while time.perf_counter() < next_t:
-                pass
+                time.sleep(0)  # spins without holding the GIL: a command can arrive meanwhile
             start = time.perf_counter()
             if last_start is not None:
                 self.step_periods.append(start - last_start)
@@ -442,12 +443,14 @@ def format_summary(s: dict) -> str:
     return "; ".join(parts)
 
 
+SPIN_WINDOW = 5e-5  # s before a step's time: the loop sleeps until then, and spins the rest
+
+
 def _spin(node):
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     node.start()
-    while rclpy.ok() and not node.finished.is_set():
-        executor.spin_once(timeout_sec=0.05)
+    spin_subscriptions([node], executor, until=node.finished.is_set)
 
 
 def _stop(node):
@@ -456,6 +459,7 @@ def _stop(node):
 
 
 def main(args=None):
+    sys.setswitchinterval(2e-4)
     # the simulation loop publishes from its own thread: it is stopped before the context goes down
     return ri.run_node(SimBridgeNode, "franka_sim_bridge", spin=_spin, on_exit=_stop, args=args, own_thread=True)
 
