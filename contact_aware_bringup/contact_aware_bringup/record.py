@@ -171,7 +171,7 @@ def _close(node) -> int:
 
 
 def main(args=None):
-    return ri.run_node(Recorder, "mcap_recorder", on_exit=_close, args=args)
+    return ri.run_node(Recorder, "mcap_recorder", on_exit=_close, args=args, wait_loop=True)
 
 if __name__ == "__main__":
     sys.exit(main())
