@@ -89,3 +89,28 @@ def test_a_subscription_made_while_it_spins_is_served(served):
         time.sleep(0.002)
     assert poll(lambda: len(got) == 20, 10.0), got
     assert got == list(range(20))
+
+
+@pytest.mark.parametrize("module", ["contact_aware_control.estimator_node", "contact_aware_control.controller_node"])
+def test_sigint_stops_a_node_in_the_loop_cleanly(module):
+    """A node started as a background job of a shell script (``node & ... kill -INT``) inherits
+    SIGINT ignored: rclpy's signal handler still shuts the context down, from its own thread,
+    but no KeyboardInterrupt reaches the loop. The node must still exit with status 0 and no
+    traceback (the loop's next executor turn raised RCLError on the shut-down context)."""
+    import signal
+    import subprocess
+    import sys
+
+    for delay in (0.5, 2.0):
+        p = subprocess.Popen([sys.executable, "-m", module], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                             text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+        lines = []
+        for line in p.stdout:  # up and about to spin once it has logged its start-up line
+            lines.append(line)
+            if "for panda" in line:
+                break
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        out, _ = p.communicate(timeout=20)
+        out = "".join(lines) + out
+        assert p.returncode == 0 and "Traceback" not in out, out[-2000:]

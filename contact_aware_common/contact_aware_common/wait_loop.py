@@ -34,7 +34,14 @@ def spin_subscriptions(nodes, executor, *, until=lambda: False, wait_timeout=0.0
     context = executor.context
     while context.ok() and not until():
         subs = [s for n in nodes for s in n.subscriptions]
-        _serve(subs, nodes, executor, until, int(wait_timeout * 1e9), service_period)
+        try:
+            _serve(subs, nodes, executor, until, int(wait_timeout * 1e9), service_period)
+        except Exception:
+            # rclpy's signal handler shuts the context down from a thread of its own, at any
+            # moment: a wait set made or waited on after that raises RCLError. A clean stop.
+            if context.ok():
+                raise
+            return
 
 
 def _serve(subs, nodes, executor, until, timeout_ns, service_period):
