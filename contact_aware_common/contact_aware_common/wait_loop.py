@@ -14,8 +14,9 @@ once, and calls each ready subscription's callback with the message it takes: in
 the nodes and, within a node, of the subscriptions' creation, one message per ready
 subscription per wake-up, as rclpy's executor does. Every ``service_period`` seconds (and when
 a wait times out) it gives the executor one ``spin_once(timeout_sec=0)``, so the parameter
-services and the rest are still served, with up to that period of delay. A node with timers
-should not use it: its timers would run only at that period.
+services and the rest are still served, with up to that period of delay. Timers too run only
+at those turns, up to that period late: fine for the recorder's discovery timer (0.2 s), not
+for a timer that must keep a rate.
 
 It uses rclpy's own wait set (``_rclpy.WaitSet``) and take (``Subscription.handle.take_message``),
 the calls its executor makes; nothing of the middleware is bypassed.

@@ -459,6 +459,8 @@ def _stop(node):
 
 
 def main(args=None):
+    # a command taken by the main thread waits for the GIL while the physics thread runs Python
+    # code: up to the switch interval, 5 ms by default (README, "The simulator node")
     sys.setswitchinterval(2e-4)
     # the simulation loop publishes from its own thread: it is stopped before the context goes down
     return ri.run_node(SimBridgeNode, "franka_sim_bridge", spin=_spin, on_exit=_stop, args=args, own_thread=True)
