@@ -34,7 +34,7 @@ def execute(probe, traj_msg, *, force_limit=0.0, goal_tolerance=0.0, timeout=300
     if cancel_after is not None:
         time.sleep(cancel_after)
         assert action.cancel(handle), "cancel not answered"
-    return action.result(handle, timeout).result
+    return action.checked(handle, timeout)
 
 
 def record_ground_truth(probe):

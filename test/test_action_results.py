@@ -1,4 +1,5 @@
-"""The demo accepts only the result responses our action servers send (demo.checked_result)."""
+"""Only the result responses our action servers send are taken (spinner.checked_result, used by
+the demo and the tests' action helpers)."""
 from __future__ import annotations
 
 import pytest
@@ -16,7 +17,7 @@ def _response(action, status, **fields):
 def test_a_result_is_taken_only_with_a_status_that_agrees_with_its_error_code(action_name):
     from action_msgs.msg import GoalStatus
 
-    from contact_aware_bringup.demo import checked_result
+    from contact_aware_bringup.spinner import checked_result
     from contact_aware_msgs import action as actions
 
     A = getattr(actions, action_name)

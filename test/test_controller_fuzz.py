@@ -89,7 +89,7 @@ def _send(probe, traj, timeout=120.0):
     handle = action.send(ExecuteTrajectory.Goal(trajectory=traj), None)
     if not handle.accepted:
         return None
-    return action.result(handle, timeout).result
+    return action.checked(handle, timeout)
 
 
 HANDLED = [c for c in CONTACT_CASES if c not in ("huge force", "200 contacts")]

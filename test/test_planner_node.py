@@ -20,7 +20,7 @@ def plan(probe, goal, feedback=None, timeout=120):
     action = probe.action(PlanReach, ri.PLAN_REACH)
     assert action.wait_for_server(60)
     handle = action.send(goal, (lambda f: feedback.append(f.feedback)) if feedback is not None else None)
-    return action.result(handle, timeout).result
+    return action.checked(handle, timeout)
 
 
 def pose_goal(mode=PlanReach.Goal.BELOW, frame="panda_link0"):

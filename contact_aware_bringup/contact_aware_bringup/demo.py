@@ -49,7 +49,7 @@ from contact_aware_common.parameters import effective  # noqa: E402
 from .bag import holds_bag  # noqa: E402
 from .control_stack import start_stack, stop_stack  # noqa: E402
 from .processes import NodeProcess  # noqa: E402
-from .spinner import ActionCaller, Spinner, poll  # noqa: E402
+from .spinner import ActionCaller, Spinner, checked_result, poll  # noqa: E402
 
 PLAN_MODES = {"no_contact": 0, "above": 1, "below": 2, "any": 255}
 MODE_NAMES = {0: "NO_CONTACT", 1: "ABOVE", 2: "BELOW", 255: "ANY"}
@@ -160,29 +160,12 @@ class DemoClient:
         except (Interrupted, TimeoutError, SimulatorFault, NodeExited):
             action.cancel(handle)
             raise
-        return checked_result(name, response, action_type.Result.SUCCESS)
+        return checked_result(name, response, action_type.Result.SUCCESS)  # a bad one ends the run
 
     def close(self):
         self.spinner.close()
         self.node.destroy_node()
         self.rclpy.try_shutdown()
-
-
-def checked_result(name, response, success_code):
-    """The result of a result response, if it is one that our action servers send: status
-    SUCCEEDED with error code SUCCESS, or ABORTED / CANCELED with any other code. Anything else
-    (an UNKNOWN status, answered for a goal the server does not know, or an empty result that
-    rclpy's server sends with ABORTED when the execute callback raised) is a RuntimeError: its
-    error code 0 would read as SUCCESS."""
-    from action_msgs.msg import GoalStatus
-
-    status, code = response.status, response.result.error_code
-    names = {GoalStatus.STATUS_SUCCEEDED: "SUCCEEDED", GoalStatus.STATUS_ABORTED: "ABORTED",
-             GoalStatus.STATUS_CANCELED: "CANCELED"}
-    if status not in names or (status == GoalStatus.STATUS_SUCCEEDED) != (code == success_code):
-        raise RuntimeError(f"{name} answered with goal status {names.get(status, status)} and error code {code} "
-                           f"(message {response.result.message!r}): not a result its server sends")
-    return response.result
 
 
 def plan_goal(scene, mode, seed, time_limit):

@@ -91,7 +91,7 @@ class ActionCaller:
     def __init__(self, spinner: Spinner, action_type, name: str, wait=poll):
         from rclpy.action import ActionClient
 
-        self.spinner, self.name, self.wait = spinner, name, wait
+        self.spinner, self.name, self.wait, self.action_type = spinner, name, wait, action_type
         self.client = spinner.call(ActionClient, spinner.node, action_type, name)
         self._result_path_matched = False
 
@@ -129,8 +129,29 @@ class ActionCaller:
                 raise TimeoutError(f"no result from {self.name} within {timeout:.0f} s")
             asked.append(self.spinner.call(handle.get_result_async))
 
+    def checked(self, handle, timeout: float, retry: float = 5.0):
+        """The goal's result (:meth:`result`), if :func:`checked_result` accepts it."""
+        return checked_result(self.name, self.result(handle, timeout, retry), self.action_type.Result.SUCCESS)
+
     def cancel(self, handle, timeout: float = 5.0) -> bool:
         """Asks to cancel the goal; returns whether the server answered. Waits with :func:`poll`,
         not ``wait``: a caller that is stopping (Ctrl-C) still has its cancel answered."""
         fut = self.spinner.call(handle.cancel_goal_async)
         return poll(fut.done, timeout)
+
+
+def checked_result(name, response, success_code):
+    """The result of a result response, if it is one that our action servers send: status
+    SUCCEEDED with error code SUCCESS, or ABORTED / CANCELED with any other code. Anything else
+    (an UNKNOWN status, answered for a goal the server does not know, or an empty result that
+    rclpy's server sends with ABORTED when the execute callback raised) is a RuntimeError: its
+    error code 0 would read as SUCCESS."""
+    from action_msgs.msg import GoalStatus
+
+    status, code = response.status, response.result.error_code
+    names = {GoalStatus.STATUS_SUCCEEDED: "SUCCEEDED", GoalStatus.STATUS_ABORTED: "ABORTED",
+             GoalStatus.STATUS_CANCELED: "CANCELED"}
+    if status not in names or (status == GoalStatus.STATUS_SUCCEEDED) != (code == success_code):
+        raise RuntimeError(f"{name} answered with goal status {names.get(status, status)} and error code {code} "
+                           f"(message {response.result.message!r}): not a result its server sends")
+    return response.result
