@@ -58,6 +58,7 @@ class RobotModel:
         if np.any(robot.q_min < lo - 1e-3) or np.any(robot.q_max > hi + 1e-3):
             raise ValueError("config joint limits exceed the robot description's limits")
         self._q = None
+        self._fk_data = None
 
     def frame_id(self, name: str) -> int:
         try:
@@ -71,6 +72,14 @@ class RobotModel:
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         self._q = q
+
+    def ee_position(self, q) -> np.ndarray:
+        """The end effector's position (m, world) at ``q``, from forward kinematics on a data
+        object of its own: it leaves the tick's kinematics (``update``) untouched."""
+        if self._fk_data is None:
+            self._fk_data = self.model.createData()
+        pin.framesForwardKinematics(self.model, self._fk_data, np.asarray(q, dtype=float))
+        return self._fk_data.oMf[self.ee_frame_id].translation.copy()
 
     def frame_pose(self, name_or_id) -> pin.SE3:
         fid = name_or_id if isinstance(name_or_id, int) else self.frame_id(name_or_id)

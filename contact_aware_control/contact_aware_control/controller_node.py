@@ -38,7 +38,7 @@ from contact_aware_common.config import ConfigError, load_robot, load_scene_for 
 
 from .contact_input import ContactLimits, admit  # noqa: E402
 from .controller import ControllerCore  # noqa: E402
-from .goal_monitor import GoalMonitor, MonitorConfig  # noqa: E402
+from .goal_monitor import GoalMonitor, MonitorConfig, ee_distance_to  # noqa: E402
 from .goal_receiver import GoalLink  # noqa: E402
 from .ros_conversions import contacts_from_msg  # noqa: E402
 from .trajectory import TrajectoryError, validate_trajectory  # noqa: E402
@@ -81,7 +81,8 @@ class ControllerNode(Node):
                                    band_load_bound=bool(gp("band_load_bound")), impact_bound=impact, **kw)
         try:
             self.monitor_config = MonitorConfig(
-                goal_tolerance=float(gp("goal_tolerance")), force_tolerance=float(gp("force_tolerance")),
+                goal_tolerance=float(gp("goal_tolerance")), position_tolerance=float(gp("position_tolerance")),
+                force_tolerance=float(gp("force_tolerance")),
                 stuck_time=float(gp("stuck_time")), settle_timeout=float(gp("settle_timeout")),
                 max_qp_failures=int(gp("max_qp_failures")), hold_timeout=float(gp("hold_timeout")))
         except ValueError as e:
@@ -267,7 +268,7 @@ class ControllerNode(Node):
         if self.goal is not None:  # preempt
             self._finish(R.CANCELED, "preempted by a new goal", t=t)
         g.monitor = GoalMonitor(g.traj.goal, g.traj.duration, g.f_max, q, t, self.monitor_config,
-                                goal_tolerance=g.tol)
+                                goal_tolerance=g.tol, ee_distance=ee_distance_to(self.core.model, g.traj.goal))
         self.core.f_max = g.f_max
         self.core.start(g.traj, t)
         self.goal = g

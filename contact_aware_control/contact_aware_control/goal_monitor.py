@@ -20,15 +20,20 @@ outcomes, checked in this order every tick:
 * ``FAULT``: the controller held for its inputs (no contact information, stale or rejected
   contacts, a stale joint state) for ``hold_timeout`` s in a row. With no publisher of the
   contact estimates, the goal ends so, saying why, instead of waiting for a settle time;
-* ``SUCCESS``: the trajectory's time is over and every joint is within ``goal_tolerance`` (rad)
-  of the goal, with no measured contact force above ``force_tolerance`` x f_max during the goal;
+* ``SUCCESS``: the trajectory's time is over, every joint is within ``goal_tolerance`` (rad)
+  of the goal and, when the monitor is given the end effector's distance (``ee_distance``), the
+  end effector is within ``position_tolerance`` (m) of where it is at the goal configuration,
+  with no measured contact force above ``force_tolerance`` x f_max during the goal;
   ``FORCE_LIMIT_EXCEEDED`` instead when one was above (the run was not safe);
 * ``STUCK``: no progress (neither did the largest joint error fall by 1e-4 rad nor did the
   trajectory's time pass its furthest point by 1e-4 s) for ``stuck_time`` s of goal time while
   a contact force is at 0.9 f_max or more, or while the core's trajectory clock waits at a
   contact's bound or runs back (``TickOutput.clock_rate <= 0``: a finger at its 2 N bound
   would otherwise hold the trajectory for ever); or the goal not reached ``settle_timeout`` s of
-  goal time after the trajectory's end. The trajectory's time counts as progress (on ticks
+  goal time after the trajectory's end. The position check is there because the joint
+  tolerance alone let a goal end at 10.3 mm from the goal (a largest joint error of 0.0099
+  rad, several joints erring the same way) against the demo's 1 cm: the monitor then
+  reported a success that the demo's own check refused. The trajectory's time counts as progress (on ticks
   that are not at a bound themselves, so a reference that runs on into a blocked arm, as the
   baselines' does, earns none) because a path may lead around a band with no joint nearer its
   goal for more than ``stuck_time``: one tick of a clock standing at a finger's first touch
@@ -38,6 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -45,6 +51,7 @@ import numpy as np
 @dataclass(frozen=True)
 class MonitorConfig:
     goal_tolerance: float = 0.01     # rad, largest joint error at the goal
+    position_tolerance: float = 0.005  # m, end effector from its pose at the goal configuration
     force_tolerance: float = 1.1     # a measured force above this x f_max is a violation
     stuck_time: float = 1.0          # s without progress at the force limit
     settle_timeout: float = 5.0      # s after the trajectory's end
@@ -52,7 +59,7 @@ class MonitorConfig:
     hold_timeout: float = 5.0        # s held for the inputs in a row
 
     def __post_init__(self):
-        for name in ("goal_tolerance", "stuck_time", "settle_timeout", "hold_timeout"):
+        for name in ("goal_tolerance", "position_tolerance", "stuck_time", "settle_timeout", "hold_timeout"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {v}")
@@ -71,13 +78,26 @@ class Outcome:
     limit_violated: bool
     qp_failures: int
     duration: float      # s of the tick clock from start to end
+    position_error: float = math.nan  # m, end effector from the goal's (nan: not measured)
+
+
+def ee_distance_to(model, q_goal) -> Callable[[np.ndarray], float]:
+    """``ee_distance`` for a :class:`GoalMonitor`: the end effector's distance (m) at ``q``
+    from its position at ``q_goal``, by a ``RobotModel``'s forward kinematics."""
+    target = model.ee_position(q_goal)
+    return lambda q: float(np.linalg.norm(model.ee_position(q) - target))
 
 
 class GoalMonitor:
-    """One goal: its trajectory's goal ``q_goal``, force limit ``f_max`` and tolerance."""
+    """One goal: its trajectory's goal ``q_goal``, force limit ``f_max`` and tolerance.
+
+    ``ee_distance(q)`` (m), if given, is the end effector's distance at ``q`` from its position
+    at ``q_goal``; it is called only on ticks where the joints are within tolerance at the
+    trajectory's end, so its forward kinematics costs nothing on the other ticks."""
 
     def __init__(self, q_goal, duration: float, f_max: float, q_start, t_start: float,
-                 config: MonitorConfig = MonitorConfig(), goal_tolerance: float | None = None):
+                 config: MonitorConfig = MonitorConfig(), goal_tolerance: float | None = None,
+                 ee_distance: Callable[[np.ndarray], float] | None = None):
         self.q_goal = np.asarray(q_goal, float)
         self.duration = float(duration)
         self.f_max = float(f_max)
@@ -95,11 +115,21 @@ class GoalMonitor:
         self.held_since: float | None = None  # tick time the current input hold began
         self.progress = 0.0
         self.tracking_error = 0.0
+        self.ee_distance = ee_distance
+        self.position_error = math.nan  # m, at the last check
 
     def end(self, code: str, message: str, err: float, t: float) -> Outcome:
         return Outcome(code, message, float(err), float(self.max_force),
                        bool(self.max_force > self.cfg.force_tolerance * self.f_max), int(self.qp_failures),
-                       float(t - self.t_start))
+                       float(t - self.t_start), float(self.position_error))
+
+    def _at_goal(self, q, err: float) -> bool:
+        if err > self.tol:
+            return False
+        if self.ee_distance is None:
+            return True
+        self.position_error = float(self.ee_distance(q))
+        return self.position_error <= self.cfg.position_tolerance
 
     def step(self, t: float, s: float, q, out, hold_reason: str = "",
              elapsed: float | None = None) -> Outcome | None:
@@ -138,7 +168,7 @@ class GoalMonitor:
                 self.best_s = max(self.best_s, e)
         if s >= self.duration and self.end_s is None:
             self.end_s = e
-        if s >= self.duration and err <= self.tol:
+        if s >= self.duration and self._at_goal(q, err):
             if self.max_force > self.cfg.force_tolerance * self.f_max:
                 return self.end("FORCE_LIMIT_EXCEEDED",
                                 f"reached the goal, but a measured contact force reached {self.max_force:.1f} N, "
@@ -150,5 +180,8 @@ class GoalMonitor:
                                      "the limit", err, t)
         if self.end_s is not None and e > self.end_s + self.cfg.settle_timeout:
             return self.end("STUCK", f"goal not reached {self.cfg.settle_timeout:.1f} s after the trajectory end "
-                                     f"(error {err:.4f} rad)", err, t)
+                                     f"(error {err:.4f} rad{self._position_note()})", err, t)
         return None
+
+    def _position_note(self) -> str:
+        return "" if math.isnan(self.position_error) else f", end effector {1000 * self.position_error:.1f} mm"

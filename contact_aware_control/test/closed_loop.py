@@ -15,7 +15,7 @@ from pathlib import Path
 from contact_aware_control.contact_estimation import ContactEstimator, MeasuredContact
 from contact_aware_control.controller import ContactInput, ControllerCore
 from contact_aware_control.stiffness_estimation import StiffnessEstimator
-from contact_aware_control.goal_monitor import GoalMonitor, MonitorConfig, Outcome
+from contact_aware_control.goal_monitor import GoalMonitor, MonitorConfig, Outcome, ee_distance_to
 from contact_aware_control.trajectory import JointTrajectory
 from contact_aware_common.config import load_robot, load_scene
 from franka_sim_bridge.simulator import FrankaSim
@@ -54,7 +54,8 @@ def run(sim, times, points, *, law="qp", f_max=8.0, extra_ticks=1500, delay=1,
     est = ContactEstimator(ctl.model, estimator=StiffnessEstimator(**(estimator or {})))
     traj = JointTrajectory(times, points)
     ctl.start(traj, sim.time)
-    goal = GoalMonitor(traj.goal, traj.duration, f_max, sim.q, sim.time, monitor)
+    goal = GoalMonitor(traj.goal, traj.duration, f_max, sim.q, sim.time, monitor,
+                       ee_distance=ee_distance_to(ctl.model, traj.goal))
     out = Run()
     hist = []
     for _ in range(int(times[-1] * 1000) + extra_ticks):

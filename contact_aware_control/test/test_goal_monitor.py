@@ -150,3 +150,44 @@ def test_config_is_validated():
         MonitorConfig(hold_timeout=float("nan"))
     with pytest.raises(ValueError, match="max_qp_failures"):
         MonitorConfig(max_qp_failures=0)
+
+
+def test_joints_within_tolerance_but_the_end_effector_not_is_no_success():
+    """A largest joint error within goal_tolerance with several joints erring the same way put
+    the end effector 10.3 mm from the goal in a demo: the position check holds the goal open
+    until the end effector is within position_tolerance, then ends it SUCCESS."""
+    calls = []
+
+    def ee_distance(q):  # 10.3 mm for the first 500 checks, then 4 mm
+        calls.append(q)
+        return 0.0103 if len(calls) <= 500 else 0.004
+    m = GoalMonitor(GOAL, 2.0, 10.0, START, 100.0, MonitorConfig(position_tolerance=0.005),
+                    ee_distance=ee_distance)
+    r, i = run(m, [GOAL + 0.0099] * 3000, [tick()] * 3000)
+    assert r.code == "SUCCESS" and r.position_error == pytest.approx(0.004)
+    assert i == 2500 and len(calls) == 501  # checked only from the trajectory's end (tick 2000)
+
+
+def test_the_end_effector_never_within_tolerance_ends_at_the_settle_timeout_saying_so():
+    m = GoalMonitor(GOAL, 2.0, 10.0, START, 100.0, MonitorConfig(settle_timeout=1.0),
+                    ee_distance=lambda q: 0.008)
+    r, i = run(m, [GOAL] * 4000, [tick()] * 4000)
+    assert r.code == "STUCK" and "8.0 mm" in r.message and 3000 <= i <= 3002
+
+
+def test_ee_distance_to_is_the_forward_kinematics_distance():
+    from contact_aware_common.config import load_robot
+    from contact_aware_common.robot_model import RobotModel
+    from contact_aware_control.goal_monitor import ee_distance_to
+    robot = load_robot("panda")
+    model = RobotModel(robot)
+    q_goal = np.array(robot.home, float)
+    model.update(q_goal + 0.2)  # the tick's kinematics elsewhere: left as they are
+    before = model.frame_pose(model.ee_frame_id).translation.copy()
+    d = ee_distance_to(model, q_goal)
+    assert d(q_goal) == pytest.approx(0.0, abs=1e-12)
+    q = q_goal.copy()
+    q[0] += 0.01  # about the base's vertical axis: the distance is the arc's chord
+    r = np.hypot(*model.ee_position(q_goal)[:2])
+    assert d(q) == pytest.approx(2 * r * np.sin(0.005), rel=1e-6)
+    assert np.array_equal(model.frame_pose(model.ee_frame_id).translation, before)

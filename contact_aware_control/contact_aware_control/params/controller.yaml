@@ -51,6 +51,13 @@ contact_aware_controller:
     read_only: true
     validation:
       gt<>: [0.0]
+  position_tolerance:
+    type: double
+    default_value: 0.005
+    description: "m, largest end-effector distance from its position at the goal configuration at which a goal is reached (with goal_tolerance)"
+    read_only: true
+    validation:
+      gt<>: [0.0]
   state_timeout:
     type: double
     default_value: 0.1
