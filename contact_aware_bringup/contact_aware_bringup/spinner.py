@@ -117,17 +117,42 @@ class ActionCaller:
             raise TimeoutError(f"{self.name} did not answer the goal within {timeout:.0f} s")
         return fut.result()
 
-    def result(self, handle, timeout: float, retry: float = 5.0):
-        """The goal's result response (``.status``, ``.result``). TimeoutError if none in time."""
+    def result(self, handle, timeout: float, retry: float = 5.0, max_unknown: int = 3):
+        """The goal's result response (``.status``, ``.result``). TimeoutError if none in time.
+
+        An answer with status UNKNOWN is not taken at once: an rclpy or rclcpp server answers so
+        only for a goal it does not know, and this goal was accepted. A trial once took such an
+        empty answer (error code 0, which reads as SUCCESS) at 65 % of its trajectory, while
+        all 13 of its result requests were still pending at the goal's server. Where it came
+        from is not known. A service request goes to every server of its name and the first
+        answer wins, so a second server of the action answers UNKNOWN to every request before
+        the goal's server can; rclpy's client then drops the right answer. So each UNKNOWN
+        answer is counted and the result is asked again every ``retry`` s. After
+        ``max_unknown`` of them it raises RuntimeError, since such a second server is the likely
+        cause and no result could get past it."""
+        from action_msgs.msg import GoalStatus
+
         end = time.monotonic() + timeout
         asked = [self.spinner.call(handle.get_result_async)]
+        next_ask = time.monotonic() + retry
+        unknown = 0
         while True:
-            left = end - time.monotonic()
-            if self.wait(lambda: any(f.done() for f in asked), max(0.0, min(retry, left))):
-                return next(f for f in asked if f.done()).result()
-            if left <= retry:
+            for f in [f for f in asked if f.done()]:
+                response = f.result()
+                if response.status != GoalStatus.STATUS_UNKNOWN:
+                    return response
+                asked.remove(f)
+                unknown += 1
+                if unknown > max_unknown:
+                    raise RuntimeError(f"{self.name} answered {unknown} result requests for an accepted goal with "
+                                       "status UNKNOWN: is a second server of this action running?")
+            now = time.monotonic()
+            if now >= end:
                 raise TimeoutError(f"no result from {self.name} within {timeout:.0f} s")
-            asked.append(self.spinner.call(handle.get_result_async))
+            if now >= next_ask:
+                asked.append(self.spinner.call(handle.get_result_async))
+                next_ask = now + retry
+            self.wait(lambda: any(f.done() for f in asked), max(0.0, min(next_ask, end) - now))
 
     def checked(self, handle, timeout: float, retry: float = 5.0):
         """The goal's result (:meth:`result`), if :func:`checked_result` accepts it."""
