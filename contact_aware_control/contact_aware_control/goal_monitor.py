@@ -174,14 +174,16 @@ class GoalMonitor:
                                 f"reached the goal, but a measured contact force reached {self.max_force:.1f} N, "
                                 f"above {self.cfg.force_tolerance:g} x f_max = "
                                 f"{self.cfg.force_tolerance * self.f_max:.1f} N", err, t)
-            return self.end("SUCCESS", "reached the goal", err, t)
+            return self.end("SUCCESS", f"reached the goal{self._position_note(' (', ')')}", err, t)
         if at_bound and e - self.best_s > self.cfg.stuck_time:
             return self.end("STUCK", f"no progress for {self.cfg.stuck_time:.1f} s with a contact force at "
                                      "the limit", err, t)
         if self.end_s is not None and e > self.end_s + self.cfg.settle_timeout:
             return self.end("STUCK", f"goal not reached {self.cfg.settle_timeout:.1f} s after the trajectory end "
-                                     f"(error {err:.4f} rad{self._position_note()})", err, t)
+                                     f"(error {err:.4f} rad{self._position_note(', ', '')})", err, t)
         return None
 
-    def _position_note(self) -> str:
-        return "" if math.isnan(self.position_error) else f", end effector {1000 * self.position_error:.1f} mm"
+    def _position_note(self, before: str, after: str) -> str:
+        if math.isnan(self.position_error):
+            return ""
+        return f"{before}end effector {1000 * self.position_error:.1f} mm from its goal{after}"

@@ -164,7 +164,7 @@ def test_joints_within_tolerance_but_the_end_effector_not_is_no_success():
     m = GoalMonitor(GOAL, 2.0, 10.0, START, 100.0, MonitorConfig(position_tolerance=0.005),
                     ee_distance=ee_distance)
     r, i = run(m, [GOAL + 0.0099] * 3000, [tick()] * 3000)
-    assert r.code == "SUCCESS" and r.position_error == pytest.approx(0.004)
+    assert r.code == "SUCCESS" and r.position_error == pytest.approx(0.004) and "4.0 mm" in r.message
     assert i == 2500 and len(calls) == 501  # checked only from the trajectory's end (tick 2000)
 
 
@@ -172,7 +172,7 @@ def test_the_end_effector_never_within_tolerance_ends_at_the_settle_timeout_sayi
     m = GoalMonitor(GOAL, 2.0, 10.0, START, 100.0, MonitorConfig(settle_timeout=1.0),
                     ee_distance=lambda q: 0.008)
     r, i = run(m, [GOAL] * 4000, [tick()] * 4000)
-    assert r.code == "STUCK" and "8.0 mm" in r.message and 3000 <= i <= 3002
+    assert r.code == "STUCK" and "end effector 8.0 mm" in r.message and 3000 <= i <= 3002
 
 
 def test_ee_distance_to_is_the_forward_kinematics_distance():
