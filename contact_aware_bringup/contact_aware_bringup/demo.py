@@ -49,7 +49,7 @@ from contact_aware_common.parameters import effective  # noqa: E402
 from .bag import holds_bag  # noqa: E402
 from .control_stack import start_stack, stop_stack  # noqa: E402
 from .processes import NodeProcess  # noqa: E402
-from .spinner import ActionCaller, Spinner, checked_result, poll  # noqa: E402
+from .spinner import ActionCaller, Spinner, poll  # noqa: E402
 
 PLAN_MODES = {"no_contact": 0, "above": 1, "below": 2, "any": 255}
 MODE_NAMES = {0: "NO_CONTACT", 1: "ABOVE", 2: "BELOW", 255: "ANY"}
@@ -156,11 +156,10 @@ class DemoClient:
         if not handle.accepted:
             raise RuntimeError(f"{name} rejected the goal")
         try:
-            response = action.result(handle, timeout)
+            return action.checked(handle, timeout)  # a result its server does not send ends the run
         except (Interrupted, TimeoutError, SimulatorFault, NodeExited):
             action.cancel(handle)
             raise
-        return checked_result(name, response, action_type.Result.SUCCESS)  # a bad one ends the run
 
     def close(self):
         self.spinner.close()
