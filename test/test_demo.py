@@ -285,6 +285,23 @@ def test_the_estimation_replay_feeds_the_measured_contacts_only_of_a_run_that_ha
     assert all(c[6] == 0.0 for c in contacts if np.isnan(c[5]))  # an unpaired one is not judged
 
 
+def test_the_localisation_replay_runs_with_the_nominal_or_the_real_cabinet(torque_run):
+    """``localization --replay`` runs this checkout's localiser on the run's torques against the
+    same truth; ``--known-pose`` gives it the simulator's real cabinet (the scene file's pose
+    error), a diagnostic that needs ``--replay``."""
+    from contact_aware_bringup.localization import main, replay_figures, scene_file_of
+
+    run_dir = torque_run[2]
+    real = load_scene(scene_file_of(run_dir))
+    nominal, known = replay_figures(run_dir), replay_figures(run_dir, known_pose=True)
+    np.testing.assert_allclose(nominal["cabinet_pose"], real.cabinet_pose)
+    np.testing.assert_allclose(known["cabinet_pose"], real.with_known_pose().cabinet_pose)
+    assert not np.allclose(known["cabinet_pose"], nominal["cabinet_pose"])
+    assert nominal["truth_samples"] == known["truth_samples"] > 100  # the same truth judges both
+    assert 0.0 <= known["right_link_share"] <= 1.0
+    assert main(["--known-pose", str(run_dir)]) == 2
+
+
 @pytest.mark.xfail(strict=False, reason="known weakness (README, torque-only sensing): an impact or a band "
                    "sliding onto another link is seen late or on the wrong link; runs peaked at 20-90 N")
 def test_demo_with_torque_sensing_keeps_the_forces_bounded(torque_run):

@@ -9,7 +9,7 @@ state, and its *force error* is |localised force on the link - true force on the
 contact is *spurious*.
 
     python -m contact_aware_bringup.localization <bag> [<bag> ...]
-    python -m contact_aware_bringup.localization --replay [--options JSON] <bag> [<bag> ...]
+    python -m contact_aware_bringup.localization --replay [--options JSON] [--known-pose] <bag> [<bag> ...]
 
 ``--replay`` runs the localiser of this checkout (``ContactLocalizer``, the node's defaults,
 candidates refreshed every ``REPLAY_REFRESH`` states) again on the bag's joint states and
@@ -17,6 +17,9 @@ external torques, open loop, and judges its contacts against the same ground tru
 the localiser is measured on the data of a recorded run (the arm moved as the recorded localiser
 let it); ``--options`` passes ``ContactLocalizer`` options to it, e.g. ``'{"particle_filter": {},
 "candidate_points": 3}'``. It also prints where the spurious contacts are (link/object, share, median force).
+``--known-pose`` gives that localiser the run's real cabinet (``SceneConfig.with_known_pose``: the
+pose error the simulator applied, read from the bag's scene file) instead of the nominal one: a
+diagnostic of what the unknown pose costs, with a measurement the robot does not have.
 """
 from __future__ import annotations
 
@@ -82,16 +85,24 @@ def _score(pairs, min_force: float = 2.0) -> dict:
             "spurious_share": spurious / reported if reported else 0.0}
 
 
-def replay_figures(bag_path, robot: str = "panda", scene_file: str | None = None, **options) -> dict:
+def scene_file_of(bag_path) -> str:
+    """The scene file the run's simulator wrote beside its bag (``scene.yaml`` in the bag's
+    directory or its parent), else the default scene."""
+    from pathlib import Path
+
+    cand = [Path(bag_path) / "scene.yaml", Path(bag_path).parent / "scene.yaml"]
+    return next((str(c) for c in cand if c.exists()), "stowing")
+
+
+def replay_figures(bag_path, robot: str = "panda", scene_file: str | None = None, known_pose: bool = False,
+                   **options) -> dict:
     """Run ``ContactLocalizer`` on the bag's joint states and external torques (the latest torque
     at each state, as the node does) and score it against the bag's ground truth. The scene is
     the one the run's simulator wrote into the bag's directory (``scene.yaml``) unless
-    ``scene_file`` names one. Adds ``spurious_by``: {"link object": (count, share, median force)}
-    and ``false_restricted_stop_share``: the share of states with a localised band contact of at
+    ``scene_file`` names one; ``known_pose``: with its real cabinet as the nominal one. Adds ``spurious_by``: {"link object": (count, share, median force)}
+    ``cabinet_pose``: the nominal cabinet the localiser had, and ``false_restricted_stop_share``: the share of states with a localised band contact of at
     least 2 N (the restricted links' bound) on a link outside ``band_contact_links`` that has no
     true contact of 1 N."""
-    from pathlib import Path
-
     from contact_aware_common.config import load_robot, load_scene_for
     from contact_aware_control.contact_localization import ContactLocalizer
     from contact_aware_control.localizer_node import joint_efforts
@@ -99,10 +110,10 @@ def replay_figures(bag_path, robot: str = "panda", scene_file: str | None = None
     from .bag import messages
 
     rob = load_robot(robot)
-    if scene_file is None:
-        cand = [Path(bag_path) / "scene.yaml", Path(bag_path).parent / "scene.yaml"]
-        scene_file = next((str(c) for c in cand if c.exists()), "stowing")
-    loc = ContactLocalizer(rob, load_scene_for(rob, scene_file), refresh_states=REPLAY_REFRESH, **options)
+    scene = load_scene_for(rob, scene_file or scene_file_of(bag_path))
+    if known_pose:
+        scene = scene.with_known_pose()
+    loc = ContactLocalizer(rob, scene, refresh_states=REPLAY_REFRESH, **options)
     band_links = set(rob.band_contact_links)
     stops = 0
     truth, found, tau = {}, {}, None
@@ -131,6 +142,7 @@ def replay_figures(bag_path, robot: str = "panda", scene_file: str | None = None
                 spur.setdefault(f"{c.link} {c.object}", []).append(c.force)
     figs = _score(pairs)
     figs["false_restricted_stop_share"] = stops / len(pairs) if pairs else 0.0
+    figs["cabinet_pose"] = scene.cabinet_pose.tolist()  # the localiser's nominal cabinet
     n = sum(len(v) for v in spur.values()) or 1
     figs["spurious_by"] = {k: (len(v), len(v) / n, float(np.median(v)))
                            for k, v in sorted(spur.items(), key=lambda kv: -len(kv[1]))}
@@ -151,8 +163,11 @@ def pooled(figs: list[dict]) -> dict:
 
 def main(argv=None) -> int:
     paths = sys.argv[1:] if argv is None else list(argv)
-    replay = "--replay" in paths
-    paths = [p for p in paths if p != "--replay"]
+    replay, known_pose = "--replay" in paths, "--known-pose" in paths
+    if known_pose and not replay:
+        print("--known-pose needs --replay")
+        return 2
+    paths = [p for p in paths if p not in ("--replay", "--known-pose")]
     options = {}
     if "--options" in paths:
         import json
@@ -176,7 +191,7 @@ def main(argv=None) -> int:
     figs = []
     for p in paths:
         try:
-            f = replay_figures(p, **options) if replay else localization_figures(p)
+            f = replay_figures(p, known_pose=known_pose, **options) if replay else localization_figures(p)
         except (TypeError, ValueError) as e:  # a bad option of the localiser
             print(f"{p}: {e}")
             return 2

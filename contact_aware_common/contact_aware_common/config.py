@@ -308,6 +308,14 @@ def pose_matrix(pose6) -> np.ndarray:
     return T
 
 
+def pose_from_matrix(T) -> np.ndarray:
+    """The inverse of :func:`pose_matrix`: 4x4 -> [x, y, z, roll, pitch, yaw] (pitch in
+    [-pi/2, pi/2])."""
+    R = np.asarray(T, float)[:3, :3]
+    pitch = -math.asin(max(-1.0, min(1.0, R[2, 0])))
+    return np.array([*np.asarray(T, float)[:3, 3], math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])])
+
+
 @dataclass(frozen=True)
 class Box:
     name: str
@@ -359,6 +367,16 @@ class SceneConfig:
         if with_error:
             T = T @ pose_matrix(self.pose_error)
         return T
+
+    def with_known_pose(self) -> "SceneConfig":
+        """This scene with its real cabinet as the nominal one (no pose error left to know): what
+        a node built on the nominal scene would know with a perfect measurement of the cabinet's
+        pose. A diagnostic of what the pose error costs, never a node's input (the real pose is
+        the simulator's ground truth)."""
+        from dataclasses import replace
+
+        return replace(self, cabinet_pose=pose_from_matrix(self.cabinet_transform(with_error=True)),
+                       pose_error=np.zeros(6))
 
     def band_anchors(self, band: Band, with_error: bool) -> tuple[np.ndarray, np.ndarray]:
         T = self.cabinet_transform(with_error)

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 import yaml
 
-from contact_aware_common.config import ConfigError, config_dir, load_robot, load_scene
+from contact_aware_common.config import (ConfigError, config_dir, load_robot, load_scene, pose_from_matrix,
+                                         pose_matrix)
 
 
 def test_shipped_files_load():
@@ -19,6 +20,27 @@ def test_shipped_files_load():
     for band in scene.bands:
         assert band.max_length >= band.anchor_distance > band.rest_length
     assert np.linalg.norm(scene.pose_error[:3]) > 0.01
+
+
+def test_pose_from_matrix_inverts_pose_matrix():
+    for pose in ([0.5, -0.1, 0.2, 0.3, -0.4, 2.5], [0, 0, 0, 0, 0, 0], [1, 2, 3, -3.0, 1.2, -0.05]):
+        np.testing.assert_allclose(pose_from_matrix(pose_matrix(pose)), pose, atol=1e-12)
+
+
+def test_a_scene_with_its_pose_known_is_the_real_cabinet_as_nominal():
+    """The diagnostic copy (``with_known_pose``): its nominal cabinet and bands are where the
+    original's real (simulated) ones are, and the original is left as it was."""
+    scene = load_scene("stowing")
+    error = scene.pose_error.copy()
+    known = scene.with_known_pose()
+    np.testing.assert_allclose(known.cabinet_transform(with_error=False), scene.cabinet_transform(with_error=True),
+                               atol=1e-12)
+    assert not np.any(known.pose_error)
+    for band in scene.bands:
+        np.testing.assert_allclose(known.band_anchors(band, with_error=False),
+                                   scene.band_anchors(band, with_error=True), atol=1e-12)
+    np.testing.assert_array_equal(scene.pose_error, error)
+    assert not np.allclose(scene.cabinet_transform(with_error=False), scene.cabinet_transform(with_error=True))
 
 
 def _write_variant(tmp_path, mutate):
