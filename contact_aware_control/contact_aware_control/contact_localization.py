@@ -12,10 +12,11 @@ and the normal force f_i).
    * each band's model (``contact_aware_common.band_model``: the shortest path from anchor to
      anchor over the robot's surface, paper Sec. IV) at q: one candidate per link with a point
      through the band's rest plane near the modelled path, with the model's contact normal.
-     The band keeps the side it took at first contact while the robot is through its rest
-     plane (a band cannot pass through the arm); which side that is, the geometry does not
-     say, so until the torques tell (one side's candidates carry the force) both sides'
-     candidates are offered.
+     Which side of the arm the band slides to (the model's ABOVE or BELOW wrap), the geometry
+     does not say, so both sides' candidates are offered while the robot is through the band,
+     and the torques choose between them at every state. They are not locked to the side that
+     first carried the force: replayed on the recorded torques of the torque-sensing trials,
+     locking them named the right link less often (README, "Torque-only sensing").
    Candidates are refreshed every ``refresh_states`` states (0: by the caller, with
    ``candidates_at`` and ``use_candidates``, e.g. in a thread of its own); in between, their
    points move with their links (kept in link coordinates) and their Jacobians are taken at the
@@ -85,7 +86,6 @@ from contact_aware_common.robot_surface import RobotSurface
 from .contact_particle_filter import ContactParticleFilter
 
 
-UNDECIDED = -1  # a band the robot is through, whose side the torques have not told yet
 SUPPORT_TOLERANCE = 1e-9  # N: a column whose force would come out below this is not missing
 SUPPORTS_KEPT = 4096  # warm starts remembered (problems: the full set, the pruned ones, the filter's sets)
 WARM_STEPS = 6  # Cholesky solves of the warm-started active set before scipy's NNLS takes over
@@ -184,7 +184,7 @@ class ContactLocalizer:
             bm = BandModel(b0, b1, b.max_length, b.radius)
             robot_side = float(np.sign(bm.crossing_side(np.zeros((1, 3)))[0]) or -1.0)
             self.bands.append((b.name, bm, robot_side))
-        self.band_side: dict[str, int | None] = {name: None for name, _, _ in self.bands}
+        self.band_names = {name for name, _, _ in self.bands}
         self.bias = np.zeros(robot.n)
         self._tare_sum, self._tare_count = np.zeros(robot.n), 0
         self.candidates: list[Candidate] = []
@@ -261,36 +261,13 @@ class ContactLocalizer:
             s = rel @ bm.e_s
             through = (cross < 0) & (s > 0) & (s < bm.L0)
             if not np.any(through):
-                self.band_side[name] = None
                 continue
-            ev = lambda side: bm.evaluate(P, S.point_link, S.link_names,  # noqa: E731
-                                          side, robot_side=robot_side)
-            # Until the torques have told the side (``_decide_sides``), both sides' candidates
-            # are offered: which way a band slides at first contact is not in the geometry.
-            sides = (ABOVE, BELOW) if self.band_side[name] in (None, UNDECIDED) else (self.band_side[name],)
-            if self.band_side[name] is None:
-                self.band_side[name] = UNDECIDED
-            for side in sides:
-                st = ev(side)
+            for side in (ABOVE, BELOW):  # which way the band slides is not in the geometry
+                st = bm.evaluate(P, S.point_link, S.link_names, side, robot_side=robot_side)
                 for c in self._near_path(name, st.path, P, through, S):
                     c.side = side
                     out.append(c)
         return out
-
-    def _decide_sides(self, cands, forces):
-        """A band still undecided takes the side whose candidates carry at least
-        ``2 force_threshold`` and twice the other side's force."""
-        for name, side in self.band_side.items():
-            if side != UNDECIDED:
-                continue
-            f = {ABOVE: 0.0, BELOW: 0.0}
-            for c, fc in zip(cands, forces):
-                if c.object == name and c.side in f:
-                    f[c.side] += fc
-            best, other = (ABOVE, BELOW) if f[ABOVE] >= f[BELOW] else (BELOW, ABOVE)
-            if f[best] >= 2 * self.force_threshold and f[best] >= 2 * f[other]:
-                self.band_side[name] = best
-                self.candidates = [c for c in self.candidates if c.object != name or c.side == best]
 
     def _near_path(self, name, path, P, through, S: RobotSurface) -> list[Candidate]:
         """One candidate per link that has a point through the band's rest plane within
@@ -332,10 +309,9 @@ class ContactLocalizer:
         return out
 
     def use_candidates(self, candidates: list[Candidate]):
-        """Swap in a candidate set (of a band whose side is decided, that side's only)."""
+        """Swap in a candidate set (``candidates_at``)."""
         self.refreshes += 1
-        self.candidates = [c for c in candidates if self.band_side.get(c.object, UNDECIDED) in (UNDECIDED, None)
-                           or c.side == self.band_side[c.object]]
+        self.candidates = candidates
 
     def refresh_candidates(self, q):
         self.use_candidates(self.candidates_at(q))
@@ -373,12 +349,11 @@ class ContactLocalizer:
         out = [LocalizedContact(self.reported_link.get(c.link, c.link) if S.unlikely[i] else c.link,
                                 c.object, P[i], F[i] / norms[i], float(norms[i]))
                for i, c in enumerate(cands) if norms[i] >= self.force_threshold]
-        self._decide_sides(cands, norms.tolist())
         return out
 
     def _stacked(self, cands: list[Candidate]) -> "_Stacked":
-        """The candidate set's arrays, built once per set (the set changes only at a refresh or
-        when a band's side is decided, ``use_candidates`` and ``_decide_sides``)."""
+        """The candidate set's arrays, built once per set (the set changes only at a refresh,
+        ``use_candidates``)."""
         if self._stack is None or self._stack.candidates is not cands:
             links = list(dict.fromkeys(c.link for c in cands))
             sizes = [len(c.directions) for c in cands]
@@ -388,7 +363,7 @@ class ContactLocalizer:
                 np.array([links.index(c.link) for c in cands]), np.array([c.local for c in cands], float),
                 np.vstack([c.directions for c in cands]), np.repeat(np.arange(len(cands)), sizes),
                 np.cumsum([0] + sizes), [c.object for c in cands],
-                [c.object in self.band_side and c.link not in self.band_links for c in cands],
+                [c.object in self.band_names and c.link not in self.band_links for c in cands],
                 keys, [k + (j,) for k, n in zip(keys, sizes) for j in range(n)])
         return self._stack
 

@@ -35,7 +35,7 @@ from contact_aware_common import parameters  # noqa: E402
 from contact_aware_common import ros_interface as ri  # noqa: E402
 from contact_aware_common.config import ConfigError, load_robot, load_scene, load_scene_for  # noqa: E402
 
-from .contact_localization import UNDECIDED, ContactLocalizer  # noqa: E402
+from .contact_localization import ContactLocalizer  # noqa: E402
 
 SCHEMA = Path(__file__).resolve().parent / "params" / "localizer.yaml"
 COMPUTE_SAMPLES = 100_000  # compute times kept for the summary's percentiles (the last 100 s at 1 kHz)
@@ -43,8 +43,8 @@ COMPUTE_SAMPLES = 100_000  # compute times kept for the summary's percentiles (t
 
 class CandidateLink:
     """The candidates computed in a child process (``_serve_candidates``): ``request(q)`` hands
-    the latest joint state to a sender thread (it never waits), which sends it with the bands'
-    sides when the child is free and swaps the answer into the localiser
+    the latest joint state to a sender thread (it never waits), which sends it when the child is
+    free and swaps the answer into the localiser
     (``ContactLocalizer.use_candidates``). A thread blocked in the pipe's read holds no GIL, so
     the state callback never waits for the geometry."""
 
@@ -72,13 +72,10 @@ class CandidateLink:
                 continue
             self._wake.clear()
             try:
-                self.conn.send((self._q, dict(self.core.band_side)))
-                candidates, sides = self.conn.recv()
+                self.conn.send(self._q)
+                candidates = self.conn.recv()
             except (EOFError, OSError):
                 return  # the child is gone: the candidates stay as they are
-            for name, side in sides.items():  # a side the torques decided meanwhile stays
-                if self.core.band_side.get(name) in (None, UNDECIDED) or side is None:
-                    self.core.band_side[name] = side
             self.core.use_candidates(candidates)
 
     def close(self):
@@ -96,11 +93,10 @@ def _serve_candidates(conn, robot: str, scene: str, options: dict):
     loc = ContactLocalizer(load_robot(robot), load_scene(scene), **options)
     while True:
         try:
-            q, sides = conn.recv()
+            q = conn.recv()
         except (EOFError, OSError):
             return
-        loc.band_side.update(sides)
-        conn.send((loc.candidates_at(q), dict(loc.band_side)))
+        conn.send(loc.candidates_at(q))
 
 
 def joint_efforts(msg, joint_names) -> np.ndarray | None:

@@ -154,6 +154,35 @@ def test_a_finger_band_contact_is_reported_on_the_hand_it_moves_rigidly_with():
     assert [c.link for c in found] == ["panda_leftfinger"], found
 
 
+def test_a_band_is_not_locked_to_the_side_that_first_carried_its_force():
+    """The arm through a band (scene two_contacts, joint 1 turned 0.3 rad): the band model's
+    ABOVE wrap puts a candidate on link 5, its BELOW wrap one on the hand. After 20 states with
+    the force on link 5's, both sides' candidates are still offered, and a force on the hand is
+    then found on the hand within 15 %, with nothing left on link 5."""
+    from contact_aware_common.band_model import ABOVE, BELOW
+
+    sim = make_sim("two_contacts")
+    q = sim.robot.home.copy()
+    q[0] += 0.3
+    loc = ContactLocalizer(sim.robot, sim.scene, refresh_states=1, tare_states=1)
+    loc.update(q, np.zeros(7))  # the tare: zero bias
+    band = {(c.link, c.side): c for c in loc.candidates if c.object == "band"}
+    assert {("panda_link5", ABOVE), ("panda_hand", BELOW)} <= set(band), sorted(band)
+
+    def push(link, side, force):
+        c = band[(link, side)]
+        loc.model.update(q)
+        M = loc.model.frame_pose(loc.model.frame_id(link))
+        return _torque(loc, q, link, M.rotation @ c.local + M.translation, c.normal, force)
+
+    for _ in range(20):
+        found = {c.link: c.force for c in loc.update(q, push("panda_link5", ABOVE, 6.0))}
+    assert abs(found.get("panda_link5", 0.0) - 6.0) < 0.9, found
+    assert {c.side for c in loc.candidates if c.object == "band"} == {ABOVE, BELOW}
+    found = {c.link: c.force for c in loc.update(q, push("panda_hand", BELOW, 6.0))}
+    assert abs(found.get("panda_hand", 0.0) - 6.0) < 0.9 and "panda_link5" not in found, found
+
+
 def test_pruning_keeps_two_contacts_the_torques_tell_apart():
     """Two real contacts whose torques differ (link 4 and the hand, on the two bands) both stay,
     each with its force within 15 %."""
