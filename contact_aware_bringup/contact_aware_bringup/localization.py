@@ -99,10 +99,11 @@ def replay_figures(bag_path, robot: str = "panda", scene_file: str | None = None
     """Run ``ContactLocalizer`` on the bag's joint states and external torques (the latest torque
     at each state, as the node does) and score it against the bag's ground truth. The scene is
     the one the run's simulator wrote into the bag's directory (``scene.yaml``) unless
-    ``scene_file`` names one; ``known_pose``: with its real cabinet as the nominal one. Adds ``spurious_by``: {"link object": (count, share, median force)}
-    ``cabinet_pose``: the nominal cabinet the localiser had, and ``false_restricted_stop_share``: the share of states with a localised band contact of at
-    least 2 N (the restricted links' bound) on a link outside ``band_contact_links`` that has no
-    true contact of 1 N."""
+    ``scene_file`` names one; ``known_pose``: with its real cabinet as the nominal one. Adds
+    ``spurious_by``: {"link object": (count, share, median force)}; ``cabinet_pose``: the nominal
+    cabinet the localiser had; and ``false_restricted_stop_share``: the share of states with a
+    localised band contact of at least 2 N (the restricted links' bound) on a link outside
+    ``band_contact_links`` that has no true contact of 1 N."""
     from contact_aware_common.config import load_robot, load_scene_for
     from contact_aware_control.contact_localization import ContactLocalizer
     from contact_aware_control.localizer_node import joint_efforts
