@@ -289,10 +289,11 @@ def test_the_localisation_replay_runs_with_the_nominal_or_the_real_cabinet(torqu
     """``localization --replay`` runs this checkout's localiser on the run's torques against the
     same truth; ``--known-pose`` gives it the simulator's real cabinet (the scene file's pose
     error), a diagnostic that needs ``--replay``."""
-    from contact_aware_bringup.localization import main, replay_figures, scene_file_of
+    from contact_aware_bringup.bag import run_scene_file
+    from contact_aware_bringup.localization import main, replay_figures
 
     run_dir = torque_run[2]
-    real = load_scene(scene_file_of(run_dir))
+    real = load_scene(run_scene_file(run_dir))
     nominal, known = replay_figures(run_dir), replay_figures(run_dir, known_pose=True)
     np.testing.assert_allclose(nominal["cabinet_pose"], real.cabinet_pose)
     np.testing.assert_allclose(known["cabinet_pose"], real.with_known_pose().cabinet_pose)

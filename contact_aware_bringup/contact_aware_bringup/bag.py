@@ -77,6 +77,20 @@ def bag_file(path) -> Path:
     return found[0]
 
 
+def run_scene_file(run_dir) -> str:
+    """The scene of a run directory (the demo's or a trial's, its bag inside or beside it): the
+    ``scene.yaml`` the run wrote (in the directory or its parent), else the scene its
+    ``summary.json`` names, else the default scene."""
+    import json
+
+    run_dir = Path(run_dir)
+    for d in (run_dir, run_dir.parent):
+        if (d / "scene.yaml").exists():
+            return str(d / "scene.yaml")
+    summary = run_dir / "summary.json"
+    return json.loads(summary.read_text()).get("scene", "stowing") if summary.exists() else "stowing"
+
+
 def holds_bag(path) -> bool:
     """Whether ``path`` is an MCAP file or a directory that holds a bag (its metadata, or a
     storage file named ``<name>_<n>.mcap``)."""

@@ -85,21 +85,11 @@ def _score(pairs, min_force: float = 2.0) -> dict:
             "spurious_share": spurious / reported if reported else 0.0}
 
 
-def scene_file_of(bag_path) -> str:
-    """The scene file the run's simulator wrote beside its bag (``scene.yaml`` in the bag's
-    directory or its parent), else the default scene."""
-    from pathlib import Path
-
-    cand = [Path(bag_path) / "scene.yaml", Path(bag_path).parent / "scene.yaml"]
-    return next((str(c) for c in cand if c.exists()), "stowing")
-
-
 def replay_figures(bag_path, robot: str = "panda", scene_file: str | None = None, known_pose: bool = False,
                    **options) -> dict:
     """Run ``ContactLocalizer`` on the bag's joint states and external torques (the latest torque
     at each state, as the node does) and score it against the bag's ground truth. The scene is
-    the one the run's simulator wrote into the bag's directory (``scene.yaml``) unless
-    ``scene_file`` names one; ``known_pose``: with its real cabinet as the nominal one. Adds
+    the run's (``bag.run_scene_file``) unless ``scene_file`` names one; ``known_pose``: with its real cabinet as the nominal one. Adds
     ``spurious_by``: {"link object": (count, share, median force)}; ``cabinet_pose``: the nominal
     cabinet the localiser had; and ``false_restricted_stop_share``: the share of states with a
     localised band contact of at least 2 N (the restricted links' bound) on a link outside
@@ -108,10 +98,10 @@ def replay_figures(bag_path, robot: str = "panda", scene_file: str | None = None
     from contact_aware_control.contact_localization import ContactLocalizer
     from contact_aware_control.localizer_node import joint_efforts
 
-    from .bag import messages
+    from .bag import messages, run_scene_file
 
     rob = load_robot(robot)
-    scene = load_scene_for(rob, scene_file or scene_file_of(bag_path))
+    scene = load_scene_for(rob, scene_file or run_scene_file(bag_path))
     if known_pose:
         scene = scene.with_known_pose()
     loc = ContactLocalizer(rob, scene, refresh_states=REPLAY_REFRESH, **options)

@@ -26,7 +26,7 @@ import numpy as np
 from contact_aware_common.config import load_robot, load_scene
 from contact_aware_planning.validity import StateEvaluator
 
-from .bag import holds_bag, messages
+from .bag import holds_bag, messages, run_scene_file
 
 MODES = {"NO_CONTACT": 0, "ABOVE": 1, "BELOW": 2}
 
@@ -36,8 +36,7 @@ def planned_band_load(run_dir, scene=None) -> dict:
     run_dir = Path(run_dir)
     summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else {}
     if scene is None:
-        scene = load_scene(str(run_dir / "scene.yaml") if (run_dir / "scene.yaml").exists()
-                           else summary.get("scene", "stowing"))
+        scene = load_scene(run_scene_file(run_dir))
     plan = next((m.message for m in messages(run_dir, ["/contact_aware_planner/planned_trajectory"])), None)
     if plan is None or not plan.points:
         return {}

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -373,8 +373,6 @@ class SceneConfig:
         a node built on the nominal scene would know with a perfect measurement of the cabinet's
         pose. A diagnostic of what the pose error costs, never a node's input (the real pose is
         the simulator's ground truth)."""
-        from dataclasses import replace
-
         return replace(self, cabinet_pose=pose_from_matrix(self.cabinet_transform(with_error=True)),
                        pose_error=np.zeros(6))
 
