@@ -462,17 +462,23 @@ class ContactLocalizer:
         """Step 3: each reported ``unlikely`` candidate (columns ``bounds[g]:bounds[g+1]`` of A),
         the weakest first, is dropped if NNLS over the other columns that carry force and the
         likely candidates on its object explains the torque within ``prune_torque`` of the
-        full fit."""
+        full fit. A drop moves force onto the remaining columns, which may raise another unlikely
+        candidate (the other finger) above ``force_threshold``: the reported ones are taken
+        again after every drop, each candidate tried once."""
         if self.prune_torque <= 0:
             return f
         bounds, objects, unlikely = S.bounds, S.objects, S.unlikely
         G = len(bounds) - 1
-        force = np.add.reduceat(f, bounds[:-1]).tolist()  # unit directions: >= the resultant
-        suspects = sorted((force[g], g) for g in range(G) if unlikely[g] and force[g] >= self.force_threshold)
-        if not suspects:
-            return f
         budget = float(np.sum((A @ f - r) ** 2)) + self.prune_torque ** 2
-        for _, g in suspects:
+        tried = set()
+        while True:
+            force = np.add.reduceat(f, bounds[:-1]).tolist()  # unit directions: >= the resultant
+            suspects = [(force[g], g) for g in range(G)
+                        if unlikely[g] and g not in tried and force[g] >= self.force_threshold]
+            if not suspects:
+                return f
+            g = min(suspects)[1]
+            tried.add(g)
             use = f > 0
             use[bounds[g]:bounds[g + 1]] = False
             for h in range(G):
@@ -484,7 +490,6 @@ class ContactLocalizer:
             if float(np.sum((A[:, cols] @ fg - r) ** 2)) < budget:
                 f = np.zeros_like(f)
                 f[cols] = fg
-        return f
 
 
 def _cone(n, angle) -> np.ndarray:

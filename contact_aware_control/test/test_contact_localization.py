@@ -85,8 +85,9 @@ def test_a_wall_push_is_localised_on_the_right_link_with_its_force():
 
 def _two_candidate_localizer(links, objects, normals, q, **options):
     """A localiser of the stowing scene, tared with zero bias, whose candidates are one surface
-    point per link (the points of ``links[0]`` and ``links[1]`` closest to each other) on
-    ``objects`` with ``normals``; the candidates are not refreshed (``refresh_states`` 0)."""
+    point per link (the points of ``links[0]`` and ``links[1]`` closest to each other, and of
+    any further link the point closest to ``links[0]``'s) on ``objects`` with ``normals``; the
+    candidates are not refreshed (``refresh_states`` 0)."""
     from contact_aware_common.config import load_scene
     from contact_aware_control.contact_localization import Candidate, _cone
 
@@ -99,6 +100,9 @@ def _two_candidate_localizer(links, objects, normals, q, **options):
     b = P[S.point_link == S.link_names.index(links[1])]
     i, j = np.unravel_index(np.argmin(np.linalg.norm(a[:, None] - b[None], axis=2)), (len(a), len(b)))
     pts = [a[i], b[j]]
+    for link in links[2:]:
+        c = P[S.point_link == S.link_names.index(link)]
+        pts.append(c[np.argmin(np.linalg.norm(c - a[i], axis=1))])
     cands = [Candidate(link, obj, S.to_local(link, p), np.asarray(n, float) / np.linalg.norm(n))
              for link, obj, p, n in zip(links, objects, pts, normals)]
     for c in cands:
@@ -131,6 +135,26 @@ def test_a_hand_contact_on_a_band_is_not_split_onto_a_finger_the_torques_cannot_
     assert "panda_leftfinger" not in found[0.5], found
     assert abs(found[0.5]["panda_hand"] - 8.0) < 0.8, found
     assert found[0.0].get("panda_leftfinger", 0.0) >= 1.0, found  # what the pruning removes
+
+
+def test_a_force_the_pruning_moves_onto_the_other_finger_is_pruned_too():
+    """Step 3 takes the reported unlikely candidates again after every drop. A hand, left finger
+    and right finger candidate on one band, the torque of 3 N on the hand along z: NNLS puts it
+    on the left finger; dropping that finger moves part of it onto the right finger, which was
+    below ``force_threshold`` before and would stay, at the finger's 2 N bound, if the suspects
+    were taken once. Pruned, the hand carries the force within 15 % and no finger is reported."""
+    robot = load_robot("panda")
+    q = robot.home.copy()
+    n = [0.0, 0.0, 1.0]
+    links = ["panda_hand", "panda_leftfinger", "panda_rightfinger"]
+    found = {}
+    for prune in (0.5, 0.0):
+        loc, pts = _two_candidate_localizer(links, ["band_low"] * 3, [n] * 3, q, prune_torque=prune)
+        tau = _torque(loc, q, "panda_hand", pts[0], n, 3.0) + 0.05 * np.sin(np.arange(7))
+        found[prune] = {c.link: c.force for c in loc.update(q, tau)}
+    assert found[0.0].get("panda_leftfinger", 0.0) >= 1.0, found  # NNLS alone: on a finger
+    assert not {"panda_leftfinger", "panda_rightfinger"} & set(found[0.5]), found
+    assert abs(found[0.5]["panda_hand"] - 3.0) < 0.45, found
 
 
 def test_a_finger_band_contact_is_reported_on_the_hand_it_moves_rigidly_with():
