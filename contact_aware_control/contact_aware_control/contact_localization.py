@@ -38,8 +38,11 @@ and the normal force f_i).
    when the other candidates explain the torque without it: NNLS again over the candidates that
    carry force and those on the same band (the hand may take the force over), kept if the
    torque left unexplained, ``sqrt(||r_pruned||^2 - ||r_full||^2)`` over all such drops, stays
-   below ``prune_torque``. The planner keeps those links off the bands, so where the torques
-   cannot tell, the hand is the likelier. A finger contact that only a finger explains stays.
+   below ``prune_torque``. A drop moves force onto the other candidates, so the reported ones
+   are taken again after every drop (each tried once); taken once, the force of a dropped
+   finger went onto the other finger and stayed there. The planner keeps those links off the
+   bands, so where the torques cannot tell, the hand is the likelier. A finger contact that only
+   a finger explains stays.
    The candidates with a force above ``force_threshold`` are the localised contacts.
    **Or a contact particle filter** (``particle_filter``, off by default:
    ``contact_particle_filter``): the filter's particles are contact sets of at most a few
