@@ -38,9 +38,9 @@ and the normal force f_i).
    when the other candidates explain the torque without it: NNLS again over the candidates that
    carry force and those on the same band (the hand may take the force over), kept if the
    torque left unexplained, ``sqrt(||r_pruned||^2 - ||r_full||^2)`` over all such drops, stays
-   below ``prune_torque``. The unlikely candidates of one band are dropped together, a band at
-   a time (one dropped alone moved its force onto the other finger, which then stayed at its
-   bound), and the reported ones are taken again after every band. The planner keeps those links off the
+   below ``prune_torque``. A drop moves force onto the other candidates, so the reported ones
+   are taken again after every drop (each tried once); taken once, the force of a dropped
+   finger went onto the other finger and stayed there. The planner keeps those links off the
    bands, so where the torques cannot tell, the hand is the likelier. A finger contact that only
    a finger explains stays.
    The candidates with a force above ``force_threshold`` are the localised contacts.
@@ -462,13 +462,12 @@ class ContactLocalizer:
                 P &= f > 0.0
 
     def _prune(self, A, r, f, S: "_Stacked") -> np.ndarray:
-        """Step 3, one object at a time: the reported ``unlikely`` candidates (columns
-        ``bounds[g]:bounds[g+1]`` of A) on an object, the object of the weakest first, are
-        dropped together if NNLS over the other columns that carry force and the likely
-        candidates on that object explains the torque within ``prune_torque`` of the full fit.
-        All of them at once: one dropped alone moves its force onto the other (the other finger
-        on the same band). The reported ones are taken again after every object, each object
-        tried once, so at most one NNLS per band."""
+        """Step 3: each reported ``unlikely`` candidate (columns ``bounds[g]:bounds[g+1]`` of A),
+        the weakest first, is dropped if NNLS over the other columns that carry force and the
+        likely candidates on its object explains the torque within ``prune_torque`` of the
+        full fit. A drop moves force onto the remaining columns, which may raise another unlikely
+        candidate (the other finger) above ``force_threshold``: the reported ones are taken
+        again after every drop, each candidate tried once."""
         if self.prune_torque <= 0:
             return f
         bounds, objects, unlikely = S.bounds, S.objects, S.unlikely
@@ -478,17 +477,18 @@ class ContactLocalizer:
         while True:
             force = np.add.reduceat(f, bounds[:-1]).tolist()  # unit directions: >= the resultant
             suspects = [(force[g], g) for g in range(G)
-                        if unlikely[g] and objects[g] not in tried and force[g] >= self.force_threshold]
+                        if unlikely[g] and g not in tried and force[g] >= self.force_threshold]
             if not suspects:
                 return f
-            obj = objects[min(suspects)[1]]
-            tried.add(obj)
+            g = min(suspects)[1]
+            tried.add(g)
             use = f > 0
+            use[bounds[g]:bounds[g + 1]] = False
             for h in range(G):
-                if objects[h] == obj:
-                    use[bounds[h]:bounds[h + 1]] = not unlikely[h]
+                if objects[h] == objects[g] and not unlikely[h]:
+                    use[bounds[h]:bounds[h + 1]] = True
             cols = np.nonzero(use)[0]
-            fg = (self._nnls(A[:, cols], r, [S.column_keys[j] for j in cols], ("pruned", obj))
+            fg = (self._nnls(A[:, cols], r, [S.column_keys[j] for j in cols], S.candidate_keys[g])
                   if cols.size else np.zeros(0))
             if float(np.sum((A[:, cols] @ fg - r) ** 2)) < budget:
                 f = np.zeros_like(f)

@@ -138,11 +138,11 @@ def test_a_hand_contact_on_a_band_is_not_split_onto_a_finger_the_torques_cannot_
 
 
 def test_a_force_the_pruning_moves_onto_the_other_finger_is_pruned_too():
-    """Step 3 drops a band's unlikely candidates together. A hand, left finger and right finger
-    candidate on one band, the torque of 3 N on the hand along z: NNLS puts it on the left
-    finger; dropping that finger alone moves part of it onto the right finger, which was below
-    ``force_threshold`` before and stays, at the finger's 2 N bound (the pruning before
-    fdb2b67). Pruned, the hand carries the force within 15 % and no finger is reported."""
+    """Step 3 takes the reported unlikely candidates again after every drop. A hand, left finger
+    and right finger candidate on one band, the torque of 3 N on the hand along z: NNLS puts it
+    on the left finger; dropping that finger moves part of it onto the right finger, which was
+    below ``force_threshold`` before and would stay, at the finger's 2 N bound, if the suspects
+    were taken once. Pruned, the hand carries the force within 15 % and no finger is reported."""
     robot = load_robot("panda")
     q = robot.home.copy()
     n = [0.0, 0.0, 1.0]
