@@ -83,7 +83,7 @@ def test_a_wall_push_is_localised_on_the_right_link_with_its_force():
     assert checked == 600
 
 
-def _two_candidate_localizer(links, objects, normals, q, **options):
+def _point_candidate_localizer(links, objects, normals, q, **options):
     """A localiser of the stowing scene, tared with zero bias, whose candidates are one surface
     point per link (the points of ``links[0]`` and ``links[1]`` closest to each other, and of
     any further link the point closest to ``links[0]``'s) on ``objects`` with ``normals``; the
@@ -128,7 +128,7 @@ def test_a_hand_contact_on_a_band_is_not_split_onto_a_finger_the_torques_cannot_
     n = [0.0, -1.0, 0.3]
     found = {}
     for prune in (0.5, 0.0):
-        loc, pts = _two_candidate_localizer(["panda_hand", "panda_leftfinger"], ["band_low", "band_low"],
+        loc, pts = _point_candidate_localizer(["panda_hand", "panda_leftfinger"], ["band_low", "band_low"],
                                             [n, n], q, prune_torque=prune)
         tau = _torque(loc, q, "panda_hand", pts[0], n, 8.0) + 0.05 * np.sin(np.arange(7))  # 8 N, sensor noise
         found[prune] = {c.link: c.force for c in loc.update(q, tau)}
@@ -149,7 +149,7 @@ def test_a_force_the_pruning_moves_onto_the_other_finger_is_pruned_too():
     links = ["panda_hand", "panda_leftfinger", "panda_rightfinger"]
     found = {}
     for prune in (0.5, 0.0):
-        loc, pts = _two_candidate_localizer(links, ["band_low"] * 3, [n] * 3, q, prune_torque=prune)
+        loc, pts = _point_candidate_localizer(links, ["band_low"] * 3, [n] * 3, q, prune_torque=prune)
         tau = _torque(loc, q, "panda_hand", pts[0], n, 3.0) + 0.05 * np.sin(np.arange(7))
         found[prune] = {c.link: c.force for c in loc.update(q, tau)}
     assert found[0.0].get("panda_leftfinger", 0.0) >= 1.0, found  # NNLS alone: on a finger
@@ -166,13 +166,13 @@ def test_a_finger_band_contact_is_reported_on_the_hand_it_moves_rigidly_with():
     q = robot.home.copy()
     n = [0.0, -1.0, 0.3]
     for merge in (True, False):
-        loc, pts = _two_candidate_localizer(["panda_link4", "panda_leftfinger"], ["band_high", "band_low"],
+        loc, pts = _point_candidate_localizer(["panda_link4", "panda_leftfinger"], ["band_high", "band_low"],
                                             [[1.0, 0.0, 0.0], n], q, merge_rigid_links=merge)
         found = loc.update(q, _torque(loc, q, "panda_leftfinger", pts[1], n, 4.0))
         assert len(found) == 1 and abs(found[0].force - 4.0) < 0.4, found
         assert found[0].link == ("panda_hand" if merge else "panda_leftfinger"), found
         assert np.linalg.norm(found[0].position - pts[1]) < 1e-9
-    loc, pts = _two_candidate_localizer(["panda_link4", "panda_leftfinger"], ["band_high", "cabinet/bay_floor"],
+    loc, pts = _point_candidate_localizer(["panda_link4", "panda_leftfinger"], ["band_high", "cabinet/bay_floor"],
                                         [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], q, merge_rigid_links=True)
     found = loc.update(q, _torque(loc, q, "panda_leftfinger", pts[1], [0.0, 0.0, 1.0], 4.0))
     assert [c.link for c in found] == ["panda_leftfinger"], found
@@ -213,7 +213,7 @@ def test_pruning_keeps_two_contacts_the_torques_tell_apart():
     robot = load_robot("panda")
     q = robot.home.copy()
     n4, nh = [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]
-    loc, pts = _two_candidate_localizer(["panda_link4", "panda_hand"], ["band_high", "band_low"], [n4, nh], q)
+    loc, pts = _point_candidate_localizer(["panda_link4", "panda_hand"], ["band_high", "band_low"], [n4, nh], q)
     tau = _torque(loc, q, "panda_link4", pts[0], n4, 6.0) + _torque(loc, q, "panda_hand", pts[1], nh, 5.0)
     found = {c.link: c.force for c in loc.update(q, tau)}
     assert abs(found.get("panda_link4", 0.0) - 6.0) < 0.9 and abs(found.get("panda_hand", 0.0) - 5.0) < 0.75, found
