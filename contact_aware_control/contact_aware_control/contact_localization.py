@@ -122,7 +122,9 @@ class _Stacked:
     objects: list
     unlikely: list
     candidate_keys: list  # (link, object, side, slot) of each candidate: the same across refreshes
-    column_keys: list     # (link, object, side, slot, direction) of each column
+    column_ids: np.ndarray  # of each column's (link, object, side, slot, direction): the same across refreshes
+    unlikely_mask: np.ndarray  # ``unlikely`` as an array
+    likely_columns: dict    # object -> mask of the columns of its likely candidates
 
 
 @dataclass
@@ -192,7 +194,9 @@ class ContactLocalizer:
         self._tare_sum, self._tare_count = np.zeros(robot.n), 0
         self.candidates: list[Candidate] = []
         self._stack: _Stacked | None = None
-        self._support: dict = {}  # NNLS problem -> the column keys of its last solution's support
+        self._support: dict = {}  # NNLS problem -> the column ids of its last solution's support
+        self._column_id: dict = {}  # (link, object, side, slot, direction) -> its column id
+        self._in_support = np.zeros(0, bool)  # scratch: a support's ids as a mask (``_support_mask``)
         self._states = 0
         self.refreshes = 0
         self.residual_norm = 0.0
@@ -343,9 +347,9 @@ class ContactLocalizer:
         P, A = self._columns(S)                                               # m x 3, n x (5 m)
         if self.filter is not None:
             f = self.filter.step(A, r, S.candidate_keys, S.bounds, S.objects, S.unlikely,
-                                 lambda cols, name: self._nnls(A[:, cols], r, [S.column_keys[j] for j in cols], name))
+                                 lambda cols, name: self._nnls(A[:, cols], r, S.column_ids[cols], name))
         else:
-            f = self._prune(A, r, self._nnls(A, r, S.column_keys), S)
+            f = self._prune(A, r, self._nnls(A, r, S.column_ids), S)
         self.residual_norm = float(np.linalg.norm(A @ f - r))
         F = np.add.reduceat(f[:, None] * S.directions, S.bounds[:-1], axis=0)  # the resultant on each link
         norms = np.linalg.norm(F, axis=1)
@@ -361,14 +365,37 @@ class ContactLocalizer:
             links = list(dict.fromkeys(c.link for c in cands))
             sizes = [len(c.directions) for c in cands]
             keys = [(c.link, c.object, c.side, c.slot) for c in cands]
+            row_of = np.repeat(np.arange(len(cands)), sizes)
+            objects = [c.object for c in cands]
+            unlikely = [c.object in self.band_names and c.link not in self.band_links for c in cands]
+            likely = ~np.array(unlikely, bool)[row_of]
+            on = np.array(objects, object)[row_of]
             self._stack = _Stacked(
                 cands, links, [self.model.frame_id(l) for l in links],
                 np.array([links.index(c.link) for c in cands]), np.array([c.local for c in cands], float),
-                np.vstack([c.directions for c in cands]), np.repeat(np.arange(len(cands)), sizes),
-                np.cumsum([0] + sizes), [c.object for c in cands],
-                [c.object in self.band_names and c.link not in self.band_links for c in cands],
-                keys, [k + (j,) for k, n in zip(keys, sizes) for j in range(n)])
+                np.vstack([c.directions for c in cands]), row_of, np.cumsum([0] + sizes), objects, unlikely,
+                keys, self._ids([k + (j,) for k, n in zip(keys, sizes) for j in range(n)]),
+                np.array(unlikely, bool), {o: likely & (on == o) for o in set(objects)})
         return self._stack
+
+    def _ids(self, column_keys) -> np.ndarray:
+        """The columns' ids (a new key gets the next id): the warm starts of ``_nnls`` are kept
+        as ids, the same for a column across refreshes."""
+        ids = np.array([self._column_id.setdefault(k, len(self._column_id)) for k in column_keys], int)
+        if len(self._column_id) > self._in_support.size:
+            self._in_support = np.zeros(2 * len(self._column_id), bool)
+        return ids
+
+    def _support_mask(self, problem, ids) -> np.ndarray | None:
+        """Which of the columns ``ids`` carried force in the last solution of ``problem`` (None:
+        not solved yet)."""
+        last = self._support.get(problem)
+        if last is None:
+            return None
+        self._in_support[last] = True
+        mask = self._in_support[ids]
+        self._in_support[last] = False
+        return mask
 
     def _columns(self, S: "_Stacked") -> tuple[np.ndarray, np.ndarray]:
         """The candidates' world points ``p = R_l p_local + o_l`` (m x 3) and the columns of
@@ -385,8 +412,8 @@ class ContactLocalizer:
         wrench = np.vstack([d, a[1] * d[2] - a[2] * d[1], a[2] * d[0] - a[0] * d[2], a[0] * d[1] - a[1] * d[0]])
         return P, np.einsum("ar,rab->br", wrench, J[rows])  # (np.cross costs more than the arithmetic)
 
-    def _nnls(self, A, r, keys=None, problem=None) -> np.ndarray:
-        """min ||A f - r||^2 + rho ||f||^2 over f >= 0 (step 2), for the columns named ``keys``.
+    def _nnls(self, A, r, ids=None, problem=None) -> np.ndarray:
+        """min ||A f - r||^2 + rho ||f||^2 over f >= 0 (step 2), for the columns ``ids`` (``_ids``).
 
         The problem is strictly convex (rho > 0), so its solution is unique, and from one state
         to the next its support (the columns with f > 0) mostly stays or changes by a column. So
@@ -396,16 +423,16 @@ class ContactLocalizer:
         start needs more than ``WARM_STEPS`` steps: it starts from an empty support each call,
         which costs 100-350 us on these problems (20-40 columns) against the state's 1 ms."""
         f = None
-        last = self._support.get(problem) if keys is not None else None
-        if last is not None:
-            f = self._active_set(A, r, np.fromiter((k in last for k in keys), bool, len(keys)))
+        guess = self._support_mask(problem, ids) if ids is not None else None
+        if guess is not None:
+            f = self._active_set(A, r, guess)
         if f is None:
             m = A.shape[1]
             f = nnls(np.vstack([A, np.sqrt(self.rho) * np.eye(m)]), np.concatenate([r, np.zeros(m)]))[0]
-        if keys is not None:
+        if ids is not None:
             if len(self._support) > SUPPORTS_KEPT:  # the particle filter's sets come and go
                 self._support.clear()
-            self._support[problem] = frozenset(k for k, x in zip(keys, f.tolist()) if x > 0)
+            self._support[problem] = ids[f > 0]
         return f
 
     def _optimum_on(self, A, r, P) -> np.ndarray | None:
@@ -470,25 +497,20 @@ class ContactLocalizer:
         again after every drop, each candidate tried once."""
         if self.prune_torque <= 0:
             return f
-        bounds, objects, unlikely = S.bounds, S.objects, S.unlikely
-        G = len(bounds) - 1
+        bounds = S.bounds
         budget = float(np.sum((A @ f - r) ** 2)) + self.prune_torque ** 2
-        tried = set()
+        untried = S.unlikely_mask.copy()
         while True:
-            force = np.add.reduceat(f, bounds[:-1]).tolist()  # unit directions: >= the resultant
-            suspects = [(force[g], g) for g in range(G)
-                        if unlikely[g] and g not in tried and force[g] >= self.force_threshold]
-            if not suspects:
+            force = np.add.reduceat(f, bounds[:-1])  # unit directions: >= the resultant
+            suspect = untried & (force >= self.force_threshold)
+            if not suspect.any():
                 return f
-            g = min(suspects)[1]
-            tried.add(g)
-            use = f > 0
+            g = int(np.argmin(np.where(suspect, force, np.inf)))  # the weakest (the first of equals)
+            untried[g] = False
+            use = (f > 0) | S.likely_columns[S.objects[g]]
             use[bounds[g]:bounds[g + 1]] = False
-            for h in range(G):
-                if objects[h] == objects[g] and not unlikely[h]:
-                    use[bounds[h]:bounds[h + 1]] = True
             cols = np.nonzero(use)[0]
-            fg = (self._nnls(A[:, cols], r, [S.column_keys[j] for j in cols], S.candidate_keys[g])
+            fg = (self._nnls(A[:, cols], r, S.column_ids[cols], S.candidate_keys[g])
                   if cols.size else np.zeros(0))
             if float(np.sum((A[:, cols] @ fg - r) ** 2)) < budget:
                 f = np.zeros_like(f)

@@ -230,7 +230,7 @@ def test_the_warm_started_active_set_gives_scipys_nnls_solution():
     rng = np.random.default_rng(3)
     A = rng.normal(size=(7, 20))
     r = A[:, :4] @ np.array([3.0, 1.0, 0.5, 2.0])
-    keys = [("link", "object", 0, j) for j in range(20)]
+    ids = loc._ids([("link", "object", 0, 0, j) for j in range(20)])
     changed = warm = 0
 
     def scipy_nnls(A_k, r_k):
@@ -240,16 +240,15 @@ def test_the_warm_started_active_set_gives_scipys_nnls_solution():
     for k in range(300):
         A_k = A + 0.05 * np.sin(0.05 * k + np.arange(20))  # the candidates' columns drift
         r_k = r + 0.8 * np.sin(0.02 * k + np.arange(7))
-        last = loc._support.get(None)
+        guess = loc._support_mask(None, ids)
         ref = scipy_nnls(A_k, r_k)
-        if last is not None:
-            guess = np.array([key in last for key in keys])
+        if guess is not None:
             f = loc._active_set(A_k, r_k, guess)
             warm += f is not None
             changed += f is not None and not np.array_equal(guess, ref > 0)
             if f is not None:
                 np.testing.assert_allclose(f, ref, atol=1e-9)
-        np.testing.assert_allclose(loc._nnls(A_k, r_k, keys), ref, atol=1e-9)
+        np.testing.assert_allclose(loc._nnls(A_k, r_k, ids), ref, atol=1e-9)
     assert warm > 250 and changed > 5, (warm, changed)
     # from a far guess (every column, or none): the solution or a hand-over, never another answer
     for guess in (np.ones(20, bool), np.zeros(20, bool)):
