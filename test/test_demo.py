@@ -303,8 +303,10 @@ def test_the_localisation_replay_runs_with_the_nominal_or_the_real_cabinet(torqu
     assert main(["--known-pose", str(run_dir)]) == 2
 
 
-@pytest.mark.xfail(strict=False, reason="known weakness (README, torque-only sensing): an impact or a band "
-                   "sliding onto another link is seen late or on the wrong link; runs peaked at 20-90 N")
 def test_demo_with_torque_sensing_keeps_the_forces_bounded(torque_run):
+    """On the localiser's contacts the default scene's run is safe by the ground truth (every
+    true contact force below f_max, no finger on a band above its bound) and reaches the goal."""
     rc, out, run_dir, s, v = torque_run
-    assert v.safe and v.success, v.reasons
+    assert v.safe, v.reasons
+    assert v.peak_force < s["force_limit"], v.peak_force
+    assert v.success and s["success"] and rc == 0, (v.reasons, out[-2000:])
