@@ -11,7 +11,7 @@
    core, before and after ``gc.freeze()`` (what ``ros_interface.run_node`` does after start-up).
 
     python -m contact_aware_bringup.bench_controller [--ticks 5000] [--seconds 10]
-        [--container no|yes|both] [--realtime-only] [--thread-priority 0|1-99]
+        [--container no|yes|both] [--realtime-only]
 """
 from __future__ import annotations
 
@@ -94,11 +94,11 @@ def gc_pauses(repeats=5):
     return before, after
 
 
-def realtime_run(seconds, container=False, thread_priority=0):
+def realtime_run(seconds, container=False):
     from contact_aware_bringup.control_stack import start_stack, stop_stack
 
     procs = start_stack("stowing", mode="realtime", law="qp", force_limit=10.0,
-                        sim_params={"duration": seconds}, container=container, thread_priority=thread_priority)
+                        sim_params={"duration": seconds}, container=container)
     sim = procs[-1]
     sim.wait(60 + 3 * seconds)
     stop_stack(procs)
@@ -113,8 +113,6 @@ def main():
                     help="realtime loop with the estimator and the controller in two processes (no), "
                          "in one (yes: control_container), or each in turn (both)")
     ap.add_argument("--realtime-only", action="store_true", help="skip the tick and gc figures")
-    ap.add_argument("--thread-priority", type=int, default=0,
-                    help="every node's thread_priority in the realtime runs (SCHED_FIFO 1-99; 0: the normal scheduler)")
     a = ap.parse_args()
     if not a.realtime_only:
         print("controller core tick (state in -> command out), microseconds:")
@@ -126,11 +124,11 @@ def main():
         (b0, b1), (a0, a1) = gc_pauses()
         print(f"full garbage collection: {b0:.1f}-{b1:.1f} ms; after gc.freeze(): {a0:.2f}-{a1:.2f} ms")
     for container in {"no": (False,), "yes": (True,), "both": (False, True)}[a.container]:
-        out = realtime_run(a.seconds, container, a.thread_priority)
+        out = realtime_run(a.seconds, container)
         how = "estimator and controller in one process" if container else "estimator and controller in two processes"
         for name in ("sim", "controller"):
             m = re.findall(r"(summary: .*|\d+ ticks, .*late.*)", out.get(name, ""))
-            print(f"realtime ({how}), {name}: " + (m[-1][:900] if m else out.get(name, "")[-400:]))
+            print(f"realtime ({how}), {name}: " + (m[-1][:600] if m else out.get(name, "")[-400:]))
 
 if __name__ == "__main__":
     main()

@@ -31,7 +31,7 @@ SENSING = ("skin", "torque")
 
 def start_stack(scene=None, *, mode="lockstep", law=None, force_limit=None, force_source=None,
                 log_dir=None, sim_params=None, controller_params=None, estimator_params=None,
-                estimator=True, params_file=None, sensing="skin", container=False, thread_priority=None):
+                estimator=True, params_file=None, sensing="skin", container=False):
     """Starts the simulator, the estimator (unless ``estimator`` is False: the controller then
     reads the ground truth) and the controller. Each node gets ``params_file`` (a ROS 2
     parameters file) and, as overrides, only the arguments given here (None: the file's value,
@@ -39,8 +39,7 @@ def start_stack(scene=None, *, mode="lockstep", law=None, force_limit=None, forc
     its /clock. ``sensing``: where /contacts/measured comes from (module docstring).
     ``container``: the estimator and the controller in one process, one executor
     (``contact_aware_control.control_container``) instead of one process each; the process is
-    named "controller". ``thread_priority``: every node's (SCHED_FIFO for its spinning thread and
-    the simulator's physics loop; ``ros_interface.set_thread_priority``)."""
+    named "controller"."""
     if sensing not in SENSING:
         raise ValueError(f"sensing must be one of {SENSING}, got {sensing!r}")
     if sensing == "torque" and not estimator:
@@ -53,19 +52,18 @@ def start_stack(scene=None, *, mode="lockstep", law=None, force_limit=None, forc
     given = lambda **kw: {k: v for k, v in kw.items() if v is not None}  # noqa: E731
     sim_time = mode == "lockstep"
     procs = []
-    rt = given(thread_priority=None if thread_priority is None else int(thread_priority))
-    sp = given(scene=scene, mode=mode, **rt)
+    sp = given(scene=scene, mode=mode)
     sp.update(sim_params or {})
     cp = given(law=law, force_limit=None if force_limit is None else float(force_limit), use_sim_time=sim_time,
-               scene=scene, **rt)
+               scene=scene)
     cp.update(controller_params or {})
     args_contacts = []
     if sensing == "torque":
-        procs.append(NodeProcess("contact_aware_control.localizer_node", given(scene=scene, use_sim_time=sim_time, **rt),
+        procs.append(NodeProcess("contact_aware_control.localizer_node", given(scene=scene, use_sim_time=sim_time),
                                  name="localizer", log_path=log / "localizer.log" if log else None,
                                  params_file=params_file))
     if estimator:
-        ep = given(force_source=force_source, use_sim_time=sim_time, **rt)
+        ep = given(force_source=force_source, use_sim_time=sim_time)
         ep.update(estimator_params or {})
     skin_remap = "/contacts/measured:=/sim/contacts"  # the estimator's, with sensing skin
     if container:
@@ -108,8 +106,6 @@ def main(argv=None):
                     help="skin: the simulator's contacts as a perfect skin; torque: the contact localiser")
     ap.add_argument("--container", action="store_true",
                     help="the estimator and the controller in one process (control_container)")
-    ap.add_argument("--thread-priority", type=int, default=None,
-                    help="every node's thread_priority (SCHED_FIFO 1-99, 0: the normal scheduler)")
     ap.add_argument("--log-dir", default=None)
     a = ap.parse_args(argv)
     from contact_aware_common.config import ConfigError, load_params_file
@@ -120,7 +116,7 @@ def main(argv=None):
         ap.error(str(e))
     procs = start_stack(a.scene, mode=a.mode, law=a.law, force_limit=a.force_limit,
                         force_source=a.force_source, log_dir=a.log_dir, params_file=params_file,
-                        sensing=a.sensing, container=a.container, thread_priority=a.thread_priority)
+                        sensing=a.sensing, container=a.container)
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

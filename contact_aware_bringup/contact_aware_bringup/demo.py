@@ -247,7 +247,7 @@ def start_processes(a, scene, run_dir):
                                           ("stiffness_confidence", a.stiffness_confidence)) if value is not None}
     procs += start_stack(a.scene_option, mode=a.mode, law=a.law_option, force_limit=a.force_limit_option,
                          log_dir=run_dir, sim_params=frames, params_file=a.params_path, sensing=a.sensing,
-                         container=a.container, controller_params=cp or None, thread_priority=a.thread_priority,
+                         container=a.container, controller_params=cp or None,
                          estimator_params=estimator_overrides(a) or None)
     return procs
 
@@ -398,9 +398,6 @@ def main(argv=None):
                          "from the joint torques (contact_localizer), no ground truth in the loop")
     ap.add_argument("--container", action="store_true",
                     help="the estimator and the controller in one process, one executor (control_container)")
-    ap.add_argument("--thread-priority", type=int, default=None,
-                    help="thread_priority of the simulator, localiser, estimator and controller (SCHED_FIFO 1-99, "
-                         "0: the normal scheduler; default: the parameters file's, else 0)")
     ap.add_argument("--time-limit", type=float, default=30.0, help="planning time limit, s")
     ap.add_argument("--collision-margin", type=float, default=None,
                     help="planner clearance to the nominal cabinet, m (covers its pose error)")

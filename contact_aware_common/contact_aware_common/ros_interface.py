@@ -124,39 +124,10 @@ def run_node(make_node, name, *, spin=None, on_exit=None, args=None, own_thread=
 
     ``wait_loop``: without ``spin``, the executor is driven by
     :func:`wait_loop.spin_subscriptions` (the 1 kHz nodes: their subscriptions from one wait set,
-    the rest between them) instead of ``executor.spin()``.
-
-    A node with a ``thread_priority`` attribute (its parameter) has the spinning thread
-    scheduled by :func:`set_thread_priority` (several nodes: the highest); each node's
-    ``scheduling`` says what it runs on."""
+    the rest between them) instead of ``executor.spin()``."""
     return run_nodes([make_node], name, spin=None if spin is None else (lambda nodes: spin(nodes[0])),
                      on_exit=None if on_exit is None else (lambda nodes: on_exit(nodes[0])), args=args,
                      own_thread=own_thread, wait_loop=wait_loop)
-
-
-def set_thread_priority(priority: int, name: str) -> str:
-    """Real-time scheduling for the calling thread, as ros2_control's controller manager does
-    with its ``thread_priority``: ``SCHED_FIFO`` at ``priority`` (1-99), or the normal scheduler
-    for 0. A thread or child process it starts begins on the normal scheduler
-    (``SCHED_RESET_ON_FORK``: the localiser's candidate refresh, a busy child, would otherwise
-    hold a core at real-time priority), so a thread that must run at the priority calls this
-    itself (the simulator's physics loop). The middleware's threads, started with the node,
-    keep the normal scheduler. Where the kernel or the user does not allow it (no
-    ``rtprio`` limit; Franka's real-time kernel set-up gives one), a warning, and the thread
-    stays on the normal scheduler. Returns what the thread runs on: "SCHED_FIFO 50" or
-    "SCHED_OTHER"."""
-    import os
-    import sys
-
-    if priority <= 0:
-        return "SCHED_OTHER"
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(int(priority)))
-    except (OSError, ValueError) as e:
-        print(f"{name}: could not enable SCHED_FIFO at thread_priority {priority} ({e}); "
-              f"running on the normal scheduler", file=sys.stderr)
-        return "SCHED_OTHER"
-    return f"SCHED_FIFO {int(priority)}"
 
 
 def _raise_keyboard_interrupt(signum, frame):
@@ -201,9 +172,6 @@ def run_nodes(makers, name, *, spin=None, on_exit=None, args=None, own_thread=Fa
         rclpy.try_shutdown()
         return 0
     gc.freeze()
-    scheduling = set_thread_priority(max(int(getattr(n, "thread_priority", 0)) for n in nodes), name)
-    for n in nodes:
-        n.scheduling = scheduling
     rc = 0
     try:
         if spin is not None:

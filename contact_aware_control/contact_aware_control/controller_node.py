@@ -62,7 +62,6 @@ class ControllerNode(Node):
     def __init__(self):
         super().__init__("contact_aware_controller")
         v = parameters.declare_from(self, SCHEMA)  # params/controller.yaml: types, ranges, read-only
-        self.thread_priority = int(v.thread_priority)  # applied by run_node before it spins
         gp = lambda n: getattr(v, n)  # noqa: E731
         self.robot = load_robot(gp("robot"))
         self.f_max = float(gp("force_limit"))
@@ -309,7 +308,7 @@ def _report(node):
           f"{node.infeasible_ticks} with a PRIMAL_INFEASIBLE solve, {node.failed_ticks} failed (held); "
           f"{node.bad_states} bad states, {node.rejected_contacts} ticks with rejected contacts, "
           f"{node.clamped_contacts} clamped and {node.merged_contacts} merged contact values; "
-          f"contact age at tick: {ages}; scheduling {getattr(node, 'scheduling', 'SCHED_OTHER')}", flush=True)
+          f"contact age at tick: {ages}", flush=True)
 
 
 def main(args=None):

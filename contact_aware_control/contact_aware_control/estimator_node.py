@@ -37,7 +37,6 @@ class EstimatorNode(Node):
     def __init__(self):
         super().__init__("stiffness_estimator")
         v = parameters.declare_from(self, SCHEMA)  # params/estimator.yaml: types, ranges, read-only
-        self.thread_priority = int(v.thread_priority)  # applied by run_node before it spins
         gp = lambda n: getattr(v, n)  # noqa: E731
         self.robot = load_robot(gp("robot"))
         self.source = gp("force_source")

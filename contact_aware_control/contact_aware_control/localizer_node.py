@@ -115,7 +115,6 @@ class LocalizerNode(Node):
     def __init__(self):
         super().__init__("contact_localizer")
         v = parameters.declare_from(self, SCHEMA)  # params/localizer.yaml: types, ranges, read-only
-        self.thread_priority = int(v.thread_priority)  # applied by run_node before it spins
         self.robot = load_robot(v.robot)
         scene = load_scene_for(self.robot, v.scene)
         try:

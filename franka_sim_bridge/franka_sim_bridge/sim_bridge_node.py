@@ -90,7 +90,6 @@ class SimBridgeNode(Node):
     def __init__(self, **kwargs):
         super().__init__("franka_sim_bridge", **kwargs)
         v = parameters.declare_from(self, SCHEMA)  # params/sim_bridge.yaml: types, ranges, read-only
-        self.thread_priority = int(v.thread_priority)  # run_node applies it; the physics loop (_run) too
         gp = lambda n: getattr(v, n)  # noqa: E731
 
         scene_name = gp("scene")
@@ -308,8 +307,6 @@ class SimBridgeNode(Node):
 
     def _run(self):
         try:
-            # the spinning thread's scheduling (run_node) is not inherited by a thread it starts
-            self.loop_scheduling = ri.set_thread_priority(self.thread_priority, "franka_sim_bridge physics loop")
             self._wall_start = time.perf_counter()
             if self.mode == "lockstep":
                 self._run_lockstep()
@@ -408,8 +405,6 @@ class SimBridgeNode(Node):
             "reflex_stops": self.reflex_stops,
             "substeps": self.sim.substeps,
             "fault": self.sim.fault or "",
-            "scheduling": getattr(self, "scheduling", "SCHED_OTHER"),  # run_node's (thread_priority)
-            "loop_scheduling": getattr(self, "loop_scheduling", "SCHED_OTHER"),  # the physics loop's
         }
         if self.cmd_latency:
             lat = np.asarray(self.cmd_latency)
@@ -442,7 +437,7 @@ def format_summary(s: dict) -> str:
     parts.append(f"commands accepted {s['accepted_commands']} rejected {s['rejected_commands']}, "
                  f"physics instabilities {s['unstable_steps']} ({s['substeps']} substeps)")
     if s["mode"] == "realtime":
-        parts.append(f"communication reflex stops {s['reflex_stops']}; scheduling {s['scheduling']} (physics loop {s['loop_scheduling']})")
+        parts.append(f"communication reflex stops {s['reflex_stops']}")
     if s["fault"]:
         parts.append(f"FAULT: {s['fault']}")
     return "; ".join(parts)

@@ -145,10 +145,3 @@ franka_sim_bridge:
     read_only: true
     validation:
       gt<>: [0.0]
-  thread_priority:
-    type: int
-    default_value: 0
-    description: "SCHED_FIFO priority of the node's spinning thread and of its physics loop (1-99, as ros2_control's thread_priority), 0: the normal scheduler; needs a real-time kernel or an rtprio limit, else a warning"
-    read_only: true
-    validation:
-      bounds<>: [0, 99]
