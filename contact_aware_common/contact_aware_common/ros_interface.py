@@ -54,6 +54,35 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
 # subscriptions and two publishers, `spin_once` with nothing to do): 131 us of CPU a wake-up with
 # the handlers, 93 us without. A QoS mismatch on these topics shows as no data instead of a
 # warning (README, "Benchmarks"). They make them with :func:`publisher` and :func:`subscription`.
+ANSWERS = "answers "  # a command's layout label: "answers <stamp ns of the joint state it answers>"
+
+
+def command_message(q_cmd, stamp):
+    """The joint position command (``std_msgs/Float64MultiArray``, the forward-command
+    convention) for the joint state stamped ``stamp``: its one layout dimension (size and stride
+    the joint count) is labelled ``answers <stamp in ns>``, so the simulator can pair every
+    command with the state it answers (``franka_sim_bridge``: the share of states answered
+    within 1 ms). A driver's controller reads ``data`` only; the label changes nothing there."""
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+
+    n = len(q_cmd)
+    label = f"{ANSWERS}{int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)}"
+    return Float64MultiArray(layout=MultiArrayLayout(dim=[MultiArrayDimension(label=label, size=n, stride=n)]),
+                             data=list(q_cmd))
+
+
+def answered_stamp_ns(msg) -> int | None:
+    """The stamp (ns) of the joint state a command answers (``command_message``), or None for
+    a command that does not say."""
+    dims = msg.layout.dim
+    if len(dims) != 1 or not dims[0].label.startswith(ANSWERS):
+        return None
+    try:
+        return int(dims[0].label[len(ANSWERS):])
+    except ValueError:
+        return None
+
+
 def publisher(node, msg_type, topic, qos):
     """``node.create_publisher`` without the default QoS event handlers (above)."""
     return node.create_publisher(msg_type, topic, qos,

@@ -186,7 +186,7 @@ class ControllerNode(Node):
                                               throttle_duration_sec=1.0)
         out = self.core.tick(t, q, contacts, hold,
                              contacts_time=ri.seconds_from_stamp(cm.header.stamp) if contacts else None)
-        self.pub_cmd.publish(Float64MultiArray(data=out.q_cmd.tolist()))
+        self.pub_cmd.publish(ri.command_message(out.q_cmd.tolist(), msg.header.stamp))  # says which state
         dt = time.perf_counter() - t_in
         self.ticks += 1
         if dt > 1e-3:
