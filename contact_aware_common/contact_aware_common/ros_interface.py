@@ -54,6 +54,19 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
 # subscriptions and two publishers, `spin_once` with nothing to do): 131 us of CPU a wake-up with
 # the handlers, 93 us without. A QoS mismatch on these topics shows as no data instead of a
 # warning (README, "Benchmarks"). They make them with :func:`publisher` and :func:`subscription`.
+def publisher(node, msg_type, topic, qos):
+    """``node.create_publisher`` without the default QoS event handlers (above)."""
+    return node.create_publisher(msg_type, topic, qos,
+                                 event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
+
+def subscription(node, msg_type, topic, callback, qos, **kw):
+    """``node.create_subscription`` (``raw=True`` and the like pass through) without the default
+    QoS event handlers (above)."""
+    return node.create_subscription(msg_type, topic, callback, qos,
+                                    event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False), **kw)
+
+
 ANSWERS = "answers "  # a command's layout label: "answers <stamp ns of the joint state it answers>"
 
 
@@ -81,19 +94,6 @@ def answered_stamp_ns(msg) -> int | None:
         return int(dims[0].label[len(ANSWERS):])
     except ValueError:
         return None
-
-
-def publisher(node, msg_type, topic, qos):
-    """``node.create_publisher`` without the default QoS event handlers (above)."""
-    return node.create_publisher(msg_type, topic, qos,
-                                 event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
-
-
-def subscription(node, msg_type, topic, callback, qos, **kw):
-    """``node.create_subscription`` (``raw=True`` and the like pass through) without the default
-    QoS event handlers (above)."""
-    return node.create_subscription(msg_type, topic, callback, qos,
-                                    event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False), **kw)
 
 
 def ensure_local_discovery():
