@@ -1,7 +1,6 @@
 """The simulator pairs each command with the joint state it answers (the state's stamp in the
-command's layout label, ``ros_interface.command_message``), so a late answer to one state is
-not counted as a quick answer to the next; a command that does not say falls back to the next
-command after each state."""
+command's layout label, ``ros_interface.fill_command``), so a late answer to one state is not
+counted as a quick answer to the next; a command that does not say gives no latency."""
 from __future__ import annotations
 
 import time
@@ -11,13 +10,20 @@ from std_msgs.msg import Float64MultiArray
 from contact_aware_common import ros_interface as ri
 
 
+def _command(q, stamp):
+    return ri.fill_command(ri.command_message(len(q)), q, stamp)
+
+
 def test_command_message_names_the_state_it_answers():
     from builtin_interfaces.msg import Time
 
-    msg = ri.command_message([0.1] * 7, Time(sec=12, nanosec=345))
+    msg = ri.command_message(7)
+    assert ri.fill_command(msg, [0.1] * 7, Time(sec=12, nanosec=345)) is msg  # one message, refilled
     assert list(msg.data) == [0.1] * 7
     assert msg.layout.dim[0].size == 7 and msg.layout.data_offset == 0  # a driver reads data as before
     assert ri.answered_stamp_ns(msg) == 12_000_000_345
+    ri.fill_command(msg, [0.2] * 7, Time(sec=12, nanosec=1345))
+    assert list(msg.data) == [0.2] * 7 and ri.answered_stamp_ns(msg) == 12_000_001_345
     assert ri.answered_stamp_ns(Float64MultiArray(data=[0.1] * 7)) is None
     msg.layout.dim[0].label = "answers soon"
     assert ri.answered_stamp_ns(msg) is None
@@ -35,16 +41,15 @@ def test_a_late_answer_is_late_for_its_own_state_not_quick_for_the_next(rclpy_se
         node._publish()                          # state 1, 3 ms later
         s1 = node._stamp()
         q = node.sim.q.tolist()
-        node._on_command(ri.command_message(q, s0))   # state 0's answer, after state 1 went out
-        node._on_command(ri.command_message(q, s1))   # state 1's, at once
-        node._on_command(ri.command_message(q, s1))   # a second answer to state 1: no sample
-        node._on_command(Float64MultiArray(data=q))   # says nothing: no paired sample
+        node._on_command(Float64MultiArray(data=q))   # says nothing: applied, no latency sample
+        assert node.answer_latency == [] and "command_latency_p50" not in node.summary()
+        node._on_command(_command(q, s0))   # state 0's answer, after state 1 went out
+        node._on_command(_command(q, s1))   # state 1's, at once
+        node._on_command(_command(q, s1))   # a second answer to state 1: no sample
         lat = node.answer_latency
         assert len(lat) == 2 and lat[0] > 2.5e-3 and lat[1] < 1e-3, lat
-        # the old pairing took state 0's late answer for a quick answer to state 1
-        assert len(node.cmd_latency) == 1 and node.cmd_latency[0] < 1e-3
         s = node.summary()
-        assert s["latency_paired_by_stamp"] and s["commands_within_1ms"] == 0.5
+        assert s["commands_within_1ms"] == 0.5
         assert "each state's own command" in format_summary(s)
     finally:
         node.destroy_node()

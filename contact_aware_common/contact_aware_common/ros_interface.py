@@ -70,22 +70,29 @@ def subscription(node, msg_type, topic, callback, qos, **kw):
 ANSWERS = "answers "  # a command's layout label: "answers <stamp ns of the joint state it answers>"
 
 
-def command_message(q_cmd, stamp):
-    """The joint position command (``std_msgs/Float64MultiArray``, the forward-command
-    convention) for the joint state stamped ``stamp``: its one layout dimension (size and stride
-    the joint count) is labelled ``answers <stamp in ns>``, so the simulator can pair every
-    command with the state it answers (``franka_sim_bridge``: the share of states answered
-    within 1 ms). A driver's controller reads ``data`` only; the label changes nothing there."""
+def command_message(n: int):
+    """A joint position command (``std_msgs/Float64MultiArray``, the forward-command
+    convention) for ``n`` joints, to be filled by :func:`fill_command` and published again at
+    every tick (one message for the node's life, not one per tick). Its one layout dimension
+    (size and stride ``n``) carries in its label the joint state the command answers."""
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-    n = len(q_cmd)
-    label = f"{ANSWERS}{int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)}"
-    return Float64MultiArray(layout=MultiArrayLayout(dim=[MultiArrayDimension(label=label, size=n, stride=n)]),
-                             data=list(q_cmd))
+    return Float64MultiArray(layout=MultiArrayLayout(dim=[MultiArrayDimension(size=n, stride=n)]),
+                             data=[0.0] * n)
+
+
+def fill_command(msg, q_cmd, stamp):
+    """Fill a :func:`command_message` with the targets ``q_cmd`` answering the joint state
+    stamped ``stamp``: the label becomes ``answers <stamp in ns>``, so the simulator can pair
+    every command with the state it answers (``franka_sim_bridge``: the share of states answered
+    within 1 ms). A driver's controller reads ``data`` only; the label changes nothing there."""
+    msg.data = q_cmd
+    msg.layout.dim[0].label = f"{ANSWERS}{nanoseconds_from_stamp(stamp)}"
+    return msg
 
 
 def answered_stamp_ns(msg) -> int | None:
-    """The stamp (ns) of the joint state a command answers (``command_message``), or None for
+    """The stamp (ns) of the joint state a command answers (``fill_command``), or None for
     a command that does not say."""
     dims = msg.layout.dim
     if len(dims) != 1 or not dims[0].label.startswith(ANSWERS):
@@ -116,6 +123,10 @@ def stamp_from_nanoseconds(ns: int):
 
 def seconds_from_stamp(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+def nanoseconds_from_stamp(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def joint_positions(msg, joint_names) -> np.ndarray | None:

@@ -120,10 +120,9 @@ class _Stacked:
     row_of: np.ndarray
     bounds: np.ndarray
     objects: list
-    unlikely: list
+    unlikely: np.ndarray  # bool, per candidate
     candidate_keys: list  # (link, object, side, slot) of each candidate: the same across refreshes
     column_ids: np.ndarray  # of each column's (link, object, side, slot, direction): the same across refreshes
-    unlikely_mask: np.ndarray  # ``unlikely`` as an array
     likely_columns: dict    # object -> mask of the columns of its likely candidates
 
 
@@ -367,15 +366,15 @@ class ContactLocalizer:
             keys = [(c.link, c.object, c.side, c.slot) for c in cands]
             row_of = np.repeat(np.arange(len(cands)), sizes)
             objects = [c.object for c in cands]
-            unlikely = [c.object in self.band_names and c.link not in self.band_links for c in cands]
-            likely = ~np.array(unlikely, bool)[row_of]
+            unlikely = np.array([c.object in self.band_names and c.link not in self.band_links for c in cands], bool)
+            likely = ~unlikely[row_of]
             on = np.array(objects, object)[row_of]
             self._stack = _Stacked(
                 cands, links, [self.model.frame_id(l) for l in links],
                 np.array([links.index(c.link) for c in cands]), np.array([c.local for c in cands], float),
                 np.vstack([c.directions for c in cands]), row_of, np.cumsum([0] + sizes), objects, unlikely,
                 keys, self._ids([k + (j,) for k, n in zip(keys, sizes) for j in range(n)]),
-                np.array(unlikely, bool), {o: likely & (on == o) for o in set(objects)})
+                {o: likely & (on == o) for o in set(objects)})
         return self._stack
 
     def _ids(self, column_keys) -> np.ndarray:
@@ -499,7 +498,7 @@ class ContactLocalizer:
             return f
         bounds = S.bounds
         budget = float(np.sum((A @ f - r) ** 2)) + self.prune_torque ** 2
-        untried = S.unlikely_mask.copy()
+        untried = S.unlikely.copy()
         while True:
             force = np.add.reduceat(f, bounds[:-1])  # unit directions: >= the resultant
             suspect = untried & (force >= self.force_threshold)

@@ -103,6 +103,7 @@ class ControllerNode(Node):
         # the tick and the goals was tried and made the lockstep tick 2-3 times slower and
         # changed which contact message a state is paired with (README, "Known weaknesses").
         self.pub_cmd = ri.publisher(self, Float64MultiArray, ri.COMMANDS, ri.COMMAND_QOS)
+        self.cmd_msg = ri.command_message(self.robot.n)  # refilled and published at every tick
         self.pub_status = ri.publisher(self, ControllerStatus, ri.CONTROLLER_STATUS, ri.STATE_PUB_QOS)
         ri.subscription(self, JointState, ri.JOINT_STATES, self._on_state, ri.STATE_SUB_QOS)
         sub = ri.subscription(self, ContactArray, ri.CONTACTS_ESTIMATED, self._on_contacts, ri.STATE_SUB_QOS)
@@ -186,7 +187,7 @@ class ControllerNode(Node):
                                               throttle_duration_sec=1.0)
         out = self.core.tick(t, q, contacts, hold,
                              contacts_time=ri.seconds_from_stamp(cm.header.stamp) if contacts else None)
-        self.pub_cmd.publish(ri.command_message(out.q_cmd.tolist(), msg.header.stamp))  # says which state
+        self.pub_cmd.publish(ri.fill_command(self.cmd_msg, out.q_cmd.tolist(), msg.header.stamp))  # names the state
         dt = time.perf_counter() - t_in
         self.ticks += 1
         if dt > 1e-3:

@@ -49,11 +49,11 @@ Lockstep waits for every command, so it has no such reflex.
 
 The node logs a summary on shutdown: steps, simulated time, real-time factor, late steps,
 lockstep timeouts, rejected commands, physics instabilities, reflex stops, and the latency from
-each joint state to its command. A command that names the state it answers (the stamp in its
-layout label, ``ros_interface.command_message``, as the controller sends it) is paired with that
-state; the share of states answered within 1 ms counts each state's own answer. A command that
-does not say is paired with the last state published before it, which counts a late answer to
-one state as a quick answer to the next.
+each joint state to its own command: a command names the state it answers (the stamp in its
+layout label, ``ros_interface.fill_command``, as the controller sends it), and the share of
+states answered within 1 ms counts each state's own answer. A command that does not say is
+applied as any other but gives no latency (pairing it with the last state published before it
+would count a late answer to one state as a quick answer to the next).
 """
 from __future__ import annotations
 
@@ -155,10 +155,8 @@ class SimBridgeNode(Node):
         self.late_steps = 0
         self.lockstep_timeouts = 0
         self.step_periods: list[float] = []
-        self.cmd_latency: list[float] = []  # wall time from a joint state to the next command
-        self._last_pub = None
-        # a command that names the state it answers (ri.command_message): wall time from that
-        # state's publication to the command's arrival, one sample per state
+        # wall time from a state's publication to the arrival of the command that names it
+        # (ri.fill_command), one sample per state
         self.answer_latency: list[float] = []
         self._published: OrderedDict[int, float] = OrderedDict()  # state stamp (ns) -> published at
         self._wall_start = None
@@ -199,13 +197,9 @@ class SimBridgeNode(Node):
         with self._cmd_lock:
             self._pending_cmd = data
             self._got_command = True
-            now = time.perf_counter()
-            if self._last_pub is not None and len(self.cmd_latency) < 1_000_000:
-                self.cmd_latency.append(now - self._last_pub)
-                self._last_pub = None  # one latency sample per published state
             published = self._published.pop(answers, None) if answers is not None else None
             if published is not None and len(self.answer_latency) < 1_000_000:
-                self.answer_latency.append(now - published)
+                self.answer_latency.append(time.perf_counter() - published)
         self._cmd_event.set()
 
     def _on_action_status(self, msg: GoalStatusArray):
@@ -304,8 +298,7 @@ class SimBridgeNode(Node):
                 self.pub_bands.publish(self._bands_msg(js.header))
         self.pub_js.publish(js)
         with self._cmd_lock:
-            self._last_pub = time.perf_counter()
-            self._published[stamp.sec * 1_000_000_000 + stamp.nanosec] = self._last_pub
+            self._published[ri.nanoseconds_from_stamp(stamp)] = time.perf_counter()
             if len(self._published) > PAIRED_STATES:
                 self._published.popitem(last=False)
         if k % self.viewer_every == 0:
@@ -424,14 +417,9 @@ class SimBridgeNode(Node):
             "substeps": self.sim.substeps,
             "fault": self.sim.fault or "",
         }
-        # the latency of each state's own answer where the commands say which state they answer,
-        # else of the next command after each state (a late answer to one state then counts as
-        # a quick answer to the next)
-        paired = bool(self.answer_latency)
-        if paired or self.cmd_latency:
-            lat = np.asarray(self.answer_latency if paired else self.cmd_latency)
-            s.update(latency_paired_by_stamp=paired,
-                     command_latency_p50=float(np.percentile(lat, 50)),
+        if self.answer_latency:  # each state's own answer (commands that name their state)
+            lat = np.asarray(self.answer_latency)
+            s.update(command_latency_p50=float(np.percentile(lat, 50)),
                      command_latency_p99=float(np.percentile(lat, 99)),
                      commands_within_1ms=float(np.mean(lat < 1e-3)),
                      states_answered=len(lat) / max(self.steps + 1, 1))
@@ -454,8 +442,7 @@ def format_summary(s: dict) -> str:
     else:
         parts.append(f"lockstep timeouts {s['lockstep_timeouts']}, steps paced while idle {s['paced_steps']}")
     if "command_latency_p50" in s:
-        how = "each state's own command" if s["latency_paired_by_stamp"] else "the next command after each state"
-        parts.append(f"state->command latency ({how}) p50 {1e3 * s['command_latency_p50']:.3f} ms "
+        parts.append(f"state->command latency (each state's own command) p50 {1e3 * s['command_latency_p50']:.3f} ms "
                      f"p99 {1e3 * s['command_latency_p99']:.3f} ms, answered within 1 ms "
                      f"{100 * s['commands_within_1ms'] * s['states_answered']:.2f} % of states")
     parts.append(f"commands accepted {s['accepted_commands']} rejected {s['rejected_commands']}, "
